@@ -38,6 +38,13 @@ SPHERE_INSIDE = 2
 #: IEEE arithmetic keeps live and offline results bit-identical on any cache state.
 FASTMATH = False
 
+#: Options of the kernels on the per-step path. ``_nrt=False`` compiles them without numba's
+#: reference-counted runtime: they never allocate, and with it numba brackets every array that one
+#: kernel hands to another with atomic NRT incref/decref calls -- about 50 per derivative, which
+#: measured 1.9 us of a 10.4 us RK4 step (3 bodies / 100 lines; benchmarks/bench_engine.py).
+#: Allocating callers (``derivative``, ``rk4_advance``, the output functions) keep the runtime.
+HOT = dict(cache=True, error_model="numpy", fastmath=FASTMATH, _nrt=False)
+
 BODY_STRIDE = 13  # r(3) q(4) v(3) w(3)
 EXC_SIZE = 9
 
@@ -134,10 +141,10 @@ def add_torque(work, i, tx, ty, tz):
     work[i, 5] += tz
 
 
-N_FRAME = 12  # per-body cache: R (row-major 9), angular velocity in B (3)
+N_FRAME = 16  # per-body cache: R (row-major 9), angular velocity in B (3), unit quaternion (4)
 
 
-@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(**HOT)
 def body_frames(y, nb, C):
     """Per body: rotation matrix body->B and angular velocity relative to B in B, into C (nb, 12).
     Computed once per derivative so each attachment point costs a matrix-vector product."""
@@ -159,6 +166,10 @@ def body_frames(y, nb, C):
         C[i, 9] = C[i, 0] * wx + C[i, 1] * wy + C[i, 2] * wz
         C[i, 10] = C[i, 3] * wx + C[i, 4] * wy + C[i, 5] * wz
         C[i, 11] = C[i, 6] * wx + C[i, 7] * wy + C[i, 8] * wz
+        C[i, 12] = w
+        C[i, 13] = x
+        C[i, 14] = yq
+        C[i, 15] = z
 
 
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH, inline="always")
@@ -244,7 +255,7 @@ def line_state(y, e, line_i, line_f):
     return line_state_c(y, C, e, line_i, line_f)
 
 
-@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(**HOT)
 def rotvec(w, x, y, z):
     """Rotation vector (axis * angle) of a unit quaternion, shortest rotation."""
     if w < 0.0:
@@ -282,29 +293,62 @@ def joint_wrench(y, j, joint_i, joint_f):
     Cartilage/capsule elasticity as 6-DOF linear stiffness and damping about the neutral relative
     pose, plus a stiff restoring moment on each axis of the relative rotation vector once it leaves
     [lo, hi] (the joint's normal range; seed section 2). Rotation vector and moments in frame a.
-    Returns (Fx,Fy,Fz, Mx,My,Mz, xa,ya,za, xb,yb,zb, phi_x, phi_y, phi_z).
+    Returns (Fx,Fy,Fz, Mx,My,Mz, xa,ya,za, xb,yb,zb, phi_x, phi_y, phi_z). Stand-alone form of
+    :func:`joint_wrench_c` (computes the body frames itself).
     """
+    nb = y.shape[0] // BODY_STRIDE
+    C = np.empty((nb, N_FRAME))
+    body_frames(y, nb, C)
+    return joint_wrench_c(y, C, j, joint_i, joint_f)
+
+
+@njit(**HOT)
+def joint_wrench_c(y, C, j, joint_i, joint_f):
+    """:func:`joint_wrench` using the per-body frame cache of :func:`body_frames` (rotations as
+    matrix products instead of quaternion sandwiches; scalar code only)."""
     a = joint_i[j, 0]
     b = joint_i[j, 1]
-    xa, ya, za, vax, vay, vaz = point_kin(y, a, joint_f[j, 0], joint_f[j, 1], joint_f[j, 2])
-    xb, yb, zb, vbx, vby, vbz = point_kin(y, b, joint_f[j, 3], joint_f[j, 4], joint_f[j, 5])
+    px, py, pz = joint_f[j, 0], joint_f[j, 1], joint_f[j, 2]
     if a >= 0:
-        aw, ax, ay, az = body_quat(y, a)
-        oa = a * BODY_STRIDE
-        wax, way, waz = y[oa + 10], y[oa + 11], y[oa + 12]
+        o = a * BODY_STRIDE
+        A0, A1, A2, A3, A4, A5, A6, A7, A8 = C[a, 0], C[a, 1], C[a, 2], C[a, 3], C[a, 4], C[a, 5], C[a, 6], \
+            C[a, 7], C[a, 8]
+        lx = A0 * px + A1 * py + A2 * pz
+        ly = A3 * px + A4 * py + A5 * pz
+        lz = A6 * px + A7 * py + A8 * pz
+        Wx, Wy, Wz = C[a, 9], C[a, 10], C[a, 11]
+        xa, ya, za = y[o] + lx, y[o + 1] + ly, y[o + 2] + lz
+        vax = y[o + 7] + Wy * lz - Wz * ly
+        vay = y[o + 8] + Wz * lx - Wx * lz
+        vaz = y[o + 9] + Wx * ly - Wy * lx
+        aw, ax, ay, az = C[a, 12], C[a, 13], C[a, 14], C[a, 15]
+        wax, way, waz = y[o + 10], y[o + 11], y[o + 12]
     else:
+        A0, A1, A2, A3, A4, A5, A6, A7, A8 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+        xa, ya, za, vax, vay, vaz = px, py, pz, 0.0, 0.0, 0.0
         aw, ax, ay, az = 1.0, 0.0, 0.0, 0.0
         wax, way, waz = 0.0, 0.0, 0.0
+    px, py, pz = joint_f[j, 3], joint_f[j, 4], joint_f[j, 5]
     if b >= 0:
-        bw, bx, by, bz = body_quat(y, b)
-        ob = b * BODY_STRIDE
-        wbx, wby, wbz = y[ob + 10], y[ob + 11], y[ob + 12]
+        o = b * BODY_STRIDE
+        lx = C[b, 0] * px + C[b, 1] * py + C[b, 2] * pz
+        ly = C[b, 3] * px + C[b, 4] * py + C[b, 5] * pz
+        lz = C[b, 6] * px + C[b, 7] * py + C[b, 8] * pz
+        Wx, Wy, Wz = C[b, 9], C[b, 10], C[b, 11]
+        xb, yb, zb = y[o] + lx, y[o + 1] + ly, y[o + 2] + lz
+        vbx = y[o + 7] + Wy * lz - Wz * ly
+        vby = y[o + 8] + Wz * lx - Wx * lz
+        vbz = y[o + 9] + Wx * ly - Wy * lx
+        bw, bx, by, bz = C[b, 12], C[b, 13], C[b, 14], C[b, 15]
     else:
+        xb, yb, zb, vbx, vby, vbz = px, py, pz, 0.0, 0.0, 0.0
         bw, bx, by, bz = 1.0, 0.0, 0.0, 0.0
-        wbx, wby, wbz = 0.0, 0.0, 0.0
-    # displacement and its rate in frame a
-    dx, dy, dz = qrot(aw, -ax, -ay, -az, xb - xa, yb - ya, zb - za)
-    vx, vy, vz = qrot(aw, -ax, -ay, -az, vbx - vax, vby - vay, vbz - vaz)
+        Wx, Wy, Wz = 0.0, 0.0, 0.0
+    # displacement and its rate in frame a (R_a^T times the B vectors)
+    Dx, Dy, Dz = xb - xa, yb - ya, zb - za
+    Vx, Vy, Vz = vbx - vax, vby - vay, vbz - vaz
+    dx, dy, dz = A0 * Dx + A3 * Dy + A6 * Dz, A1 * Dx + A4 * Dy + A7 * Dz, A2 * Dx + A5 * Dy + A8 * Dz
+    vx, vy, vz = A0 * Vx + A3 * Vy + A6 * Vz, A1 * Vx + A4 * Vy + A7 * Vz, A2 * Vx + A5 * Vy + A8 * Vz
     fx = -(joint_f[j, J_KT] * dx + joint_f[j, J_CT] * vx)
     fy = -(joint_f[j, J_KT + 1] * dy + joint_f[j, J_CT + 1] * vy)
     fz = -(joint_f[j, J_KT + 2] * dz + joint_f[j, J_CT + 2] * vz)
@@ -313,22 +357,22 @@ def joint_wrench(y, j, joint_i, joint_f):
     rw, rx, ry, rz = qmul(rw, rx, ry, rz, joint_f[j, J_Q0], -joint_f[j, J_Q0 + 1], -joint_f[j, J_Q0 + 2],
                           -joint_f[j, J_Q0 + 3])
     phx, phy, phz = rotvec(rw, rx, ry, rz)
-    # relative angular velocity in frame a: R_a^T R_b w_b - w_a
-    t1x, t1y, t1z = qrot(bw, bx, by, bz, wbx, wby, wbz)
-    t2x, t2y, t2z = qrot(aw, -ax, -ay, -az, t1x, t1y, t1z)
-    rwx, rwy, rwz = t2x - wax, t2y - way, t2z - waz
+    # relative angular velocity in frame a: R_a^T (R_b w_b) - w_a, R_b w_b from the cache
+    rwx = A0 * Wx + A3 * Wy + A6 * Wz - wax
+    rwy = A1 * Wx + A4 * Wy + A7 * Wz - way
+    rwz = A2 * Wx + A5 * Wy + A8 * Wz - waz
     m0 = -_axis_moment(joint_f[j, J_KR + 0], joint_f[j, J_CR + 0], joint_f[j, J_LO + 0],
                          joint_f[j, J_HI + 0], joint_f[j, J_KL + 0], joint_f[j, J_CL + 0], phx, rwx)
     m1 = -_axis_moment(joint_f[j, J_KR + 1], joint_f[j, J_CR + 1], joint_f[j, J_LO + 1],
                          joint_f[j, J_HI + 1], joint_f[j, J_KL + 1], joint_f[j, J_CL + 1], phy, rwy)
     m2 = -_axis_moment(joint_f[j, J_KR + 2], joint_f[j, J_CR + 2], joint_f[j, J_LO + 2],
                          joint_f[j, J_HI + 2], joint_f[j, J_KL + 2], joint_f[j, J_CL + 2], phz, rwz)
-    Fx, Fy, Fz = qrot(aw, ax, ay, az, fx, fy, fz)
-    Mx, My, Mz = qrot(aw, ax, ay, az, m0, m1, m2)
+    Fx, Fy, Fz = A0 * fx + A1 * fy + A2 * fz, A3 * fx + A4 * fy + A5 * fz, A6 * fx + A7 * fy + A8 * fz
+    Mx, My, Mz = A0 * m0 + A1 * m1 + A2 * m2, A3 * m0 + A4 * m1 + A5 * m2, A6 * m0 + A7 * m1 + A8 * m2
     return Fx, Fy, Fz, Mx, My, Mz, xa, ya, za, xb, yb, zb, phx, phy, phz
 
 
-@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(**HOT)
 def contact_force(y, c, cont_i, cont_f):
     """Compression-only penalty force ON BODY a (the point's body) in B, the contact point, and
     the penetration depth [m]. P = k*d + k3*d^3 + damping*d', clipped at 0."""
@@ -371,10 +415,13 @@ def contact_force(y, c, cont_i, cont_f):
     return P * nx, P * ny, P * nz, xp, yp, zp, depth
 
 
-@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def accumulate_loads(y, line_i, line_f, failed, act, joint_i, joint_f, cont_i, cont_f, work, C):
+@njit(**HOT)
+def accumulate_loads(y, line_i, line_f, failed, act, joint_i, joint_f, cont_i, cont_f, work, C, check_fail):
     """Sum every tissue force on every body: work[i] = [F(3), torque about CG(3)] in B.
-    ``C`` is a (nb, N_FRAME) scratch array for the per-body frames."""
+    ``C`` is a (nb, N_FRAME) scratch array for the per-body frames. With ``check_fail`` a ligament
+    stretched beyond its failure elongation is marked failed (before its force is computed, so it
+    carries nothing); returns how many failed. Same test as :func:`update_failures`."""
+    nfail = 0
     for i in range(work.shape[0]):
         for k in range(6):
             work[i, k] = 0.0
@@ -420,8 +467,16 @@ def accumulate_loads(y, line_i, line_f, failed, act, joint_i, joint_f, cont_i, c
         else:
             ux, uy, uz = 0.0, 0.0, 1.0
         Ld = ux * (vbx - vax) + uy * (vby - vay) + uz * (vbz - vaz)
-        T = _tension_s(line_i[e, 0], L, Ld, line_f[e, 6], line_f[e, 7], line_f[e, 8], line_f[e, 9],
-                       line_f[e, 10], line_f[e, 11], line_f[e, 12], act[e], failed[e])
+        kind = line_i[e, 0]
+        fl = failed[e]
+        if check_fail and kind == LIGAMENT and not fl:
+            efail = line_f[e, L_P + 4]
+            if efail > 0.0 and L - line_f[e, L_P + 1] > efail:
+                failed[e] = True
+                fl = True
+                nfail += 1
+        T = _tension_s(kind, L, Ld, line_f[e, 6], line_f[e, 7], line_f[e, 8], line_f[e, 9],
+                       line_f[e, 10], line_f[e, 11], line_f[e, 12], act[e], fl)
         if T == 0.0:
             continue
         fx, fy, fz = T * ux, T * uy, T * uz
@@ -440,7 +495,7 @@ def accumulate_loads(y, line_i, line_f, failed, act, joint_i, joint_f, cont_i, c
             work[b, 4] -= lbz * fx - lbx * fz
             work[b, 5] -= lbx * fy - lby * fx
     for j in range(joint_i.shape[0]):
-        Fx, Fy, Fz, Mx, My, Mz, xa, ya, za, xb, yb, zb, _, _, _ = joint_wrench(y, j, joint_i, joint_f)
+        Fx, Fy, Fz, Mx, My, Mz, xa, ya, za, xb, yb, zb, _, _, _ = joint_wrench_c(y, C, j, joint_i, joint_f)
         add_force(work, y, joint_i[j, 1], Fx, Fy, Fz, xb, yb, zb)
         add_force(work, y, joint_i[j, 0], -Fx, -Fy, -Fz, xa, ya, za)
         # the spring's axes turn with body a: its energy depends on a's attitude, which gives a
@@ -454,13 +509,16 @@ def accumulate_loads(y, line_i, line_f, failed, act, joint_i, joint_f, cont_i, c
             continue
         add_force(work, y, cont_i[c, 1], Fx, Fy, Fz, xp, yp, zp)
         add_force(work, y, cont_i[c, 2], -Fx, -Fy, -Fz, xp, yp, zp)
+    return nfail
 
 
-@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(**HOT)
 def derivative_c(y, exc, mass, inertia, inv_inertia, line_i, line_f, failed, act,
-                 joint_i, joint_f, cont_i, cont_f, work, C, out):
-    """:func:`derivative` with a caller-owned frame cache ``C`` (nb, N_FRAME): no allocation."""
-    accumulate_loads(y, line_i, line_f, failed, act, joint_i, joint_f, cont_i, cont_f, work, C)
+                 joint_i, joint_f, cont_i, cont_f, work, C, out, check_fail):
+    """:func:`derivative` with a caller-owned frame cache ``C`` (nb, N_FRAME): no allocation.
+    ``check_fail``: see :func:`accumulate_loads` (returns the number of ligaments that failed)."""
+    nfail = accumulate_loads(y, line_i, line_f, failed, act, joint_i, joint_f, cont_i, cont_f, work, C,
+                             check_fail)
     fx, fy, fz = exc[0], exc[1], exc[2]
     Ox, Oy, Oz = exc[3], exc[4], exc[5]
     Odx, Ody, Odz = exc[6], exc[7], exc[8]
@@ -512,6 +570,7 @@ def derivative_c(y, exc, mass, inertia, inv_inertia, line_i, line_f, failed, act
         out[o + 4] = 0.5 * dx
         out[o + 5] = 0.5 * dy
         out[o + 6] = 0.5 * dz
+    return nfail
 
 
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH)
@@ -520,10 +579,10 @@ def derivative(y, exc, mass, inertia, inv_inertia, line_i, line_f, failed, act,
     """dy/dt of the whole system into ``out`` (Newton–Euler in the moving base frame)."""
     C = np.empty((mass.shape[0], N_FRAME))
     derivative_c(y, exc, mass, inertia, inv_inertia, line_i, line_f, failed, act,
-                 joint_i, joint_f, cont_i, cont_f, work, C, out)
+                 joint_i, joint_f, cont_i, cont_f, work, C, out, False)
 
 
-@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(**HOT)
 def normalize_quats(y, nb):
     for i in range(nb):
         o = i * BODY_STRIDE
@@ -532,7 +591,7 @@ def normalize_quats(y, nb):
             y[o + k] /= n
 
 
-@njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+@njit(**HOT)
 def update_failures(y, line_i, line_f, failed, C):
     """Mark ligaments whose elongation passed their failure elongation (history, not dynamics).
     Returns how many failed in this call. ``C``: frame cache scratch (nb, N_FRAME)."""
@@ -549,20 +608,21 @@ def update_failures(y, line_i, line_f, failed, C):
         px, py, pz = line_f[e, 0], line_f[e, 1], line_f[e, 2]
         if a >= 0:
             o = a * BODY_STRIDE
-            xa = y[o] + C[a, 0] * px + C[a, 1] * py + C[a, 2] * pz
-            ya = y[o + 1] + C[a, 3] * px + C[a, 4] * py + C[a, 5] * pz
-            za = y[o + 2] + C[a, 6] * px + C[a, 7] * py + C[a, 8] * pz
+            xa = y[o] + (C[a, 0] * px + C[a, 1] * py + C[a, 2] * pz)
+            ya = y[o + 1] + (C[a, 3] * px + C[a, 4] * py + C[a, 5] * pz)
+            za = y[o + 2] + (C[a, 6] * px + C[a, 7] * py + C[a, 8] * pz)
         else:
             xa, ya, za = px, py, pz
         px, py, pz = line_f[e, 3], line_f[e, 4], line_f[e, 5]
         if b >= 0:
             o = b * BODY_STRIDE
-            xb = y[o] + C[b, 0] * px + C[b, 1] * py + C[b, 2] * pz
-            yb = y[o + 1] + C[b, 3] * px + C[b, 4] * py + C[b, 5] * pz
-            zb = y[o + 2] + C[b, 6] * px + C[b, 7] * py + C[b, 8] * pz
+            xb = y[o] + (C[b, 0] * px + C[b, 1] * py + C[b, 2] * pz)
+            yb = y[o + 1] + (C[b, 3] * px + C[b, 4] * py + C[b, 5] * pz)
+            zb = y[o + 2] + (C[b, 6] * px + C[b, 7] * py + C[b, 8] * pz)
         else:
             xb, yb, zb = px, py, pz
-        L = math.sqrt((xb - xa) ** 2 + (yb - ya) ** 2 + (zb - za) ** 2)
+        dx, dy, dz = xb - xa, yb - ya, zb - za
+        L = math.sqrt(dx * dx + dy * dy + dz * dz)
         if L - line_f[e, L_P + 1] > efail:
             failed[e] = True
             n += 1
@@ -594,28 +654,29 @@ def rk4_advance(y, n_steps, h, exc0, exc1, mass, inertia, inv_inertia, line_i, l
         a1 = (s + 1.0) / n_steps
         for k in range(EXC_SIZE):
             ex[k] = exc0[k] + a0 * (exc1[k] - exc0[k])
-        derivative_c(y, ex, mass, inertia, inv_inertia, line_i, line_f, failed, act,
-                   joint_i, joint_f, cont_i, cont_f, work, C, k1)
+        # k1 is evaluated at the state the previous step ended in: check failures there
+        nfail += derivative_c(y, ex, mass, inertia, inv_inertia, line_i, line_f, failed, act,
+                              joint_i, joint_f, cont_i, cont_f, work, C, k1, True)
         for k in range(EXC_SIZE):
             ex[k] = exc0[k] + am * (exc1[k] - exc0[k])
         for k in range(n):
             yt[k] = y[k] + 0.5 * h * k1[k]
         derivative_c(yt, ex, mass, inertia, inv_inertia, line_i, line_f, failed, act,
-                   joint_i, joint_f, cont_i, cont_f, work, C, k2)
+                     joint_i, joint_f, cont_i, cont_f, work, C, k2, False)
         for k in range(n):
             yt[k] = y[k] + 0.5 * h * k2[k]
         derivative_c(yt, ex, mass, inertia, inv_inertia, line_i, line_f, failed, act,
-                   joint_i, joint_f, cont_i, cont_f, work, C, k3)
+                     joint_i, joint_f, cont_i, cont_f, work, C, k3, False)
         for k in range(EXC_SIZE):
             ex[k] = exc0[k] + a1 * (exc1[k] - exc0[k])
         for k in range(n):
             yt[k] = y[k] + h * k3[k]
         derivative_c(yt, ex, mass, inertia, inv_inertia, line_i, line_f, failed, act,
-                   joint_i, joint_f, cont_i, cont_f, work, C, k4)
+                     joint_i, joint_f, cont_i, cont_f, work, C, k4, False)
         for k in range(n):
             y[k] += h / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k])
         normalize_quats(y, nb)
-        nfail += update_failures(y, line_i, line_f, failed, C)
+    nfail += update_failures(y, line_i, line_f, failed, C)
     return nfail
 
 
@@ -677,7 +738,7 @@ def section_wrench(y, mask, px, py, pz, line_i, line_f, failed, act, joint_i, jo
         ib = _in_set(mask, joint_i[j, 1])
         if ia == ib:
             continue
-        Fx, Fy, Fz, Mx, My, Mz, xa, ya, za, xb, yb, zb, _, _, _ = joint_wrench(y, j, joint_i, joint_f)
+        Fx, Fy, Fz, Mx, My, Mz, xa, ya, za, xb, yb, zb, _, _, _ = joint_wrench_c(y, C, j, joint_i, joint_f)
         if ib:
             _add_reduced(acc, Fx, Fy, Fz, xb, yb, zb, px, py, pz)
             acc[3] += Mx

@@ -7,6 +7,7 @@ import pytest
 from engine_models import Q, base, body, joint, three_body_chain, tree, with_change
 
 from cspine_ros.model import ModelFileError, advance, compile_model, neutral_state, reference_solve
+from cspine_ros.model import kernels as K
 from cspine_ros.model.outputs import element_outputs, section_load
 from cspine_ros.model.stability import max_stable_dt, rk4_stable, stability_report
 
@@ -119,6 +120,50 @@ def test_ligament_past_failure_is_reported_failed_and_carries_nothing_after():
     assert element_outputs(m, s).force[0] == 0.0
     s.y[2] = 0.1 + 0.005  # back within range: still nothing
     assert element_outputs(m, s).force[0] == 0.0
+
+
+def _rk4_kernel(m, y, failed, n_steps, exc):
+    """One call of the compiled RK4 kernel (returns the number of ligaments it saw fail)."""
+    return K.rk4_advance(y, n_steps, m.dt, exc, exc, m.mass, m.inertia, m.inv_inertia, m.line_i, m.line_f,
+                         failed, np.ones(len(m.line_names)), m.joint_i, m.joint_f, m.contact_i, m.contact_f,
+                         np.zeros((m.nb, 6)), np.zeros((6, m.ny)))
+
+
+def test_failure_check_inside_a_long_rk4_call_equals_a_check_after_every_step():
+    """The kernel checks failures while it evaluates k1 (at the state the previous step ended in)
+    instead of in a separate pass after each step. Both must give the same step of failure, the
+    same count and the same trajectory bit for bit, and the step of failure must be the first one
+    whose end state stretches the ligament beyond its failure elongation."""
+    ligs = [{"name": n, "from": "base.a", "to": "b.p", "stiffness": Q(1e4, "N/m"),
+             "slack_length_ratio": Q(1.0, "1"), "toe_elongation": Q(0.001, "m"), "damping": Q(0.0, "N s/m"),
+             "failure_force": Q(f, "N")} for n, f in (("weak", 150.0), ("strong", 260.0))]
+    m = compile_model(tree([base({"a": [0, 0, 0]}), body("b", 1.0, [0.01, 0.01, 0.01], [0, 0, 0.1], {"p": [0, 0, 0.1]})],
+                           dt=1e-4, ligaments=ligs))
+    exc = np.array([0, 0, -30 * G, 0, 0, 0, 0, 0, 0.0])
+    n_steps = 400
+    y_long, f_long = neutral_state(m).y.copy(), np.zeros(2, np.bool_)
+    n_long = _rk4_kernel(m, y_long, f_long, n_steps, exc)
+    y, f = neutral_state(m).y.copy(), np.zeros(2, np.bool_)
+    first_failed_step = {}
+    n_single = 0
+    for k in range(n_steps):
+        n_single += _rk4_kernel(m, y, f, 1, exc)
+        for e in np.flatnonzero(f):
+            first_failed_step.setdefault(int(e), k)
+    assert n_long == n_single == 2
+    assert np.array_equal(f_long, f) and np.array_equal(y_long, y)
+    assert first_failed_step[0] < first_failed_step[1]  # the weak one first
+    # replay to each failure step: the end state of that step is the first beyond e_fail
+    for e, k_fail in first_failed_step.items():
+        y, f = neutral_state(m).y.copy(), np.zeros(2, np.bool_)
+        stretch = []
+        for _ in range(k_fail + 1):
+            _rk4_kernel(m, y, f, 1, exc)
+            s = neutral_state(m)
+            s.y[:] = y
+            stretch.append(element_outputs(m, s).length[e] - m.line_f[e, K.L_P + 1])
+        e_fail = m.line_f[e, K.L_P + 4]
+        assert stretch[-1] > e_fail >= max(stretch[:-1])
 
 
 def test_invalid_model_trees_give_errors_naming_key_and_range():
