@@ -3,7 +3,7 @@
 Everything here is scalar loops over flat element arrays (no per-element temporary arrays: in
 numba those cost ~50x). Small vectors travel as tuples, which numba keeps in registers.
 
-Conventions (see docs/ENGINE.md):
+Conventions (see docs/engine.md, also for why the kernels are written this way):
 - The base frame B moves with the vehicle/torso; all positions and velocities are relative to B
   and expressed in B. Per body the state is ``[r(3), q(4: w,x,y,z), v(3), w(3)]`` where ``r`` is
   the CG position, ``q`` rotates body-frame vectors into B, ``v = dr/dt`` seen in B and ``w`` is
@@ -40,8 +40,8 @@ FASTMATH = False
 
 #: Options of the kernels on the per-step path. ``_nrt=False`` compiles them without numba's
 #: reference-counted runtime: they never allocate, and with it numba brackets every array that one
-#: kernel hands to another with atomic NRT incref/decref calls -- about 50 per derivative, which
-#: measured 1.9 us of a 10.4 us RK4 step (3 bodies / 100 lines; benchmarks/bench_engine.py).
+#: kernel hands to another with atomic NRT incref/decref calls (96 in the IR of the derivative), which
+#: measured 1.1 us of a 9.6 us RK4 step (3 bodies / 100 lines; benchmarks/bench_engine.py).
 #: Allocating callers (``derivative``, ``rk4_advance``, the output functions) keep the runtime.
 HOT = dict(cache=True, error_model="numpy", fastmath=FASTMATH, _nrt=False)
 

@@ -4,7 +4,7 @@ A model is DATA: bodies (mass, full inertia tensor about the CG, CG and named po
 coordinates at the neutral posture, where every body frame is aligned with the base frame) and
 force elements (muscle bands, ligaments, disc segments, joints, contacts). Loading validates every
 entry and packs it into flat arrays for the numba kernels in :mod:`cspine_ros.model.kernels`.
-See docs/MODEL_FORMAT.md for the file format.
+See docs/engine.md for the file format.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ class Model:
     line_names: tuple[str, ...]
     line_groups: tuple[str, ...]
     line_i: np.ndarray  #: (ne,3) int64 [kind, body_a, body_b]
-    line_f: np.ndarray  #: (ne,12) [pa(3), pb(3), params(6)]
+    line_f: np.ndarray  #: (ne,13) [pa(3), pb(3), params(6), derived reciprocal(1)]
     line_fmax: np.ndarray  #: (ne,) max isometric force of muscle bands [N] (0 for others)
     joint_names: tuple[str, ...]
     joint_i: np.ndarray  #: (nj,2) int64 [body_a, body_b]
