@@ -42,6 +42,7 @@ in compression: Fz_J211 = -m_head g < 0.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -139,6 +140,9 @@ class EstimatorConfig:
         Default 20, as the node's ``injury.decimation``: reading out every criterion costs ~100 µs.
     initial: (model, state) to start from and reset to; None = static equilibrium of ``model`` (the
         model's muscle tone solve) or, if unavailable, the neutral state.
+    warm_up: at construction, push a short synthetic record through every per-sample code path
+        (:meth:`Estimator.warm_up`), so that no sample waits for numba (≈ 0.1 s from its cache,
+        ≈ 10 s with a cold cache: without it, the first sample after an install would stall a live node).
     """
 
     model: str | Path | Model | None = None
@@ -156,6 +160,7 @@ class EstimatorConfig:
     warn_fraction: float = 0.8
     criteria_period: int = 20
     initial: tuple[Model, State] | None = None
+    warm_up: bool = True
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the offending setting and its allowed range."""
@@ -729,6 +734,7 @@ class Estimator:
         self._diag = EstimatorDiagnostics()
         self._origin_ns: int | None = None  # criteria time origin (first sample since construction/reset)
         self._reset_state(new_gravity=True)
+        self.warm_up_seconds = self.warm_up() if cfg.warm_up else 0.0
 
     # -- construction helpers ------------------------------------------------------------------------------
     @staticmethod
@@ -752,6 +758,33 @@ class Estimator:
             self._g_init = False
 
     # -- public API ----------------------------------------------------------------------------------------
+    #: Warm-up record: rest samples (more than one criteria read-out period when that is short), then a
+    #: pulse above the event trigger, at this rate.
+    WARM_UP_REST_SAMPLES = 25
+    WARM_UP_PULSE_SAMPLES = 10
+    WARM_UP_RATE_HZ = 1000.0
+
+    def warm_up(self) -> float:
+        """Compile, or load from numba's on-disk cache, every kernel a sample can reach: push a short
+        synthetic record (rest, then a pulse that starts an event) through :meth:`push_ns`, read the
+        criteria, then restore the estimator as constructed (state, gravity estimate, criteria, events
+        and diagnostics). Returns the seconds it took. Called by the constructor unless
+        ``EstimatorConfig.warm_up`` is False; calling it later discards the run so far."""
+        t0 = time.perf_counter()
+        R = self._R
+        rest = R.T @ np.array([0.0, 0.0, STANDARD_GRAVITY])  # an IMU at rest reads +g up
+        pulse = R.T @ np.array([1.5 * self._trig, 0.0, STANDARD_GRAVITY])
+        zero = np.zeros(3)
+        period_ns = round(_NS / self.WARM_UP_RATE_HZ)
+        n_rest = max(self.WARM_UP_REST_SAMPLES, min(self._crit_period, 100) + 1)
+        for k in range(n_rest + self.WARM_UP_PULSE_SAMPLES):
+            self.push_ns(k * period_ns, rest if k < n_rest else pulse, zero)
+        self.criteria()
+        self.element_endpoints()
+        self.reset()
+        self._diag = EstimatorDiagnostics()
+        return time.perf_counter() - t0
+
     def reset(self) -> None:
         """Back to the equilibrium state; the gravity estimate restarts from the next sample, and the
         criteria (running and event values) restart. A new event can trigger."""

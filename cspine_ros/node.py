@@ -223,7 +223,8 @@ class CspineNode(Node):
             raise ParameterError(f"parameter '{name}': {exc}") from None
         self.get_logger().info(f"model {self.est.model.name!r} from {model_file}: {self.est.model.nb} bodies, "
                                f"{len(self.est.element_names)} line elements, dt {self.est.dt:g} s "
-                               f"(ready in {time.perf_counter() - t0:.2f} s)")
+                               f"(ready in {time.perf_counter() - t0:.2f} s, of which kernel warm-up "
+                               f"{self.est.warm_up_seconds:.2f} s)")
         frames = FrameIds(p["frames.base"], p["frames.head"], p["frames.upper_neck"], p["frames.lower_neck"])
         self.conv = OutputConverter(frames=frames, wrench_convention=p["wrench_convention"],
                                     head_imu_acceleration=p["head_imu.acceleration"], node_name=self.get_name())

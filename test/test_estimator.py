@@ -423,3 +423,79 @@ def test_gravity_initialisation_mid_crash_falls_back_to_upright(initial):
     est.reset()
     o = est.push(2 * NS, [0.5, 0.0, 9.7], [0.0, 0.0, 0.0])  # tilted and noisy, but at rest
     np.testing.assert_array_equal(o.gravity, [-0.5, 0.0, -9.7])
+
+
+_WARM_CHECK = r"""
+import json, math, sys
+import numpy as np
+from numba.core.registry import CPUDispatcher
+sys.path[:0] = [sys.argv[1], sys.argv[2]]
+from node_models import settled_chain
+from test_estimator import G, NS, _pulse
+from cspine_ros.estimator import Estimator, EstimatorConfig
+
+def compiled():
+    out = {}
+    for name, mod in list(sys.modules.items()):
+        if name.startswith("cspine_ros") and mod is not None:
+            for attr, obj in vars(mod).items():
+                if isinstance(obj, CPUDispatcher):
+                    out[name + "." + attr] = len(obj.signatures)
+    return out
+
+initial = settled_chain()
+est = Estimator(EstimatorConfig(criteria_dummy="hiii_50m", criteria_period=5, warm_up=sys.argv[3] == "1"),
+                initial=initial)
+before = compiled()
+t, f, w = _pulse(400, 2000.0)
+outs = [est.push(int(t[k]), f[k], w[k]) for k in range(len(t))]
+assert est.diagnostics().events == 1 and any(o.criteria for o in outs)
+est.push(int(t[-1]) + NS, f[0], w[0])  # a gap: reset to equilibrium
+est.push(int(t[-1]) + NS + 1, [math.nan, 0.0, G], [0.0, 0.0, 0.0])
+est.reset()
+est.push(int(t[-1]) + 2 * NS, f[0], w[0])
+est.element_endpoints()
+after = compiled()
+print(json.dumps(sorted(k for k, v in after.items() if v != before.get(k, 0))))
+"""
+
+
+def _kernels_compiled_after_construction(warm_up: bool) -> list[str]:
+    """In a fresh process (numba dispatchers start empty; kernels load from the disk cache on their
+    first call): the dispatchers that got a signature only while samples were processed."""
+    import json
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    r = subprocess.run([sys.executable, "-c", _WARM_CHECK, str(here), str(here / "node"), "1" if warm_up else "0"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def test_construction_warms_every_kernel_a_crash_record_reaches():
+    """After construction nothing is compiled or loaded any more, whatever the samples: a crash
+    pulse with an event, criteria read-outs, a gap, a rejected sample and a reset (a live node must
+    never wait for numba on a sample; with a cold cache that wait was seconds). Without the warm-up
+    the same check lists the kernels (so it can see them)."""
+    assert _kernels_compiled_after_construction(True) == []
+    cold = _kernels_compiled_after_construction(False)
+    assert "cspine_ros.estimator._post" in cold and len(cold) >= 5
+
+
+def test_warm_up_leaves_the_estimator_as_constructed(initial):
+    """Same outputs bit for bit with and without the warm-up, and diagnostics that start at zero."""
+    t, f, w = _pulse(300, 2000.0)
+    runs = []
+    for warm in (True, False):
+        est = make(initial, criteria_dummy="hiii_50m", warm_up=warm)
+        d = est.diagnostics()
+        assert d.received == d.accepted == d.resets == d.events == 0
+        runs.append(run_series(est, t, f, w))
+    a, b = runs
+    assert a.keys() == b.keys()
+    for k in a:
+        if a[k].dtype == object:
+            assert list(a[k]) == list(b[k]), k
+        else:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)

@@ -1,0 +1,64 @@
+"""Where numba keeps the compiled kernels: one directory per version of the package's numba sources.
+
+numba invalidates a cached function when the file that defines it changes, but not when a function
+it calls from another file changes (a documented limitation of numba's cache). The estimator, the
+criteria and the message conversions call kernels defined in ``model/kernels.py``; after an update of
+the kernels alone, their cached machine code would still contain the old kernels. So every cache
+entry lives under ``<base>/cspine_ros-<tag>``, ``tag`` a hash of every package source file that uses
+numba: any change there starts a fresh cache (a cold compile, ≈ 10 s, reported by
+``cspine_ros.model.integrate.compile_time``), unrelated edits keep it.
+
+``base`` is ``$NUMBA_CACHE_DIR`` when set (the Makefile sets ``.numba_cache``), else
+``$XDG_CACHE_HOME/cspine_ros`` (default ``~/.cache/cspine_ros``). :func:`configure` runs when the
+package is imported, before any kernel is defined (numba fixes a function's cache path then).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+from pathlib import Path
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+PREFIX = "cspine_ros-"
+_IMPORTS_NUMBA = re.compile(r"^\s*(from numba\b|import numba\b)", re.MULTILINE)
+
+
+def numba_sources(root: Path = PACKAGE_DIR) -> list[Path]:
+    """Package source files that import numba, i.e. may define cached kernels (sorted by their path
+    relative to ``root``)."""
+    return sorted((p for p in root.rglob("*.py") if _IMPORTS_NUMBA.search(p.read_text(encoding="utf-8"))),
+                  key=lambda p: p.relative_to(root).as_posix())
+
+
+def source_tag(root: Path = PACKAGE_DIR) -> str:
+    """Hash (12 hex digits) of the names and contents of :func:`numba_sources`."""
+    h = hashlib.sha256()
+    for p in numba_sources(root):
+        h.update(p.relative_to(root).as_posix().encode())
+        h.update(b"\0")
+        h.update(p.read_bytes())
+        h.update(b"\0")
+    return h.hexdigest()[:12]
+
+
+def base_dir() -> Path:
+    """The directory under which the tagged cache directories live."""
+    env = os.environ.get("NUMBA_CACHE_DIR")
+    if env:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(xdg) / "cspine_ros"
+
+
+def configure() -> Path:
+    """Point numba's cache at ``base_dir()/cspine_ros-<tag>`` and return that directory.
+
+    Sets ``numba.config.CACHE_DIR`` only (not the environment), so a subprocess derives the same
+    directory from the same base instead of nesting one more level."""
+    import numba.core.config as numba_config
+
+    path = base_dir() / f"{PREFIX}{source_tag()}"
+    numba_config.CACHE_DIR = str(path)
+    return path
