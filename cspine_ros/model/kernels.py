@@ -146,8 +146,9 @@ N_FRAME = 16  # per-body cache: R (row-major 9), angular velocity in B (3), unit
 
 @njit(**HOT)
 def body_frames(y, nb, C):
-    """Per body: rotation matrix body->B and angular velocity relative to B in B, into C (nb, 12).
-    Computed once per derivative so each attachment point costs a matrix-vector product."""
+    """Per body: rotation matrix body->B, angular velocity relative to B in B and the unit
+    quaternion, into C (nb, N_FRAME). Computed once per derivative so each attachment point and
+    joint costs matrix-vector products instead of quaternion normalisations and sandwiches."""
     for i in range(nb):
         o = i * BODY_STRIDE
         w, x, yq, z = y[o + 3], y[o + 4], y[o + 5], y[o + 6]
