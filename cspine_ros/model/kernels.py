@@ -174,16 +174,27 @@ def body_frames(y, nb, C):
 
 
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH, inline="always")
-def point_kin_c(y, C, i, px, py, pz):
-    """point_kin with the per-body cache of :func:`body_frames` (v = v_cg + w_B x (R p))."""
+def end_kin(y, C, i, px, py, pz):
+    """Lever ``R p`` (CG -> point), position and velocity in B of the point p (body coordinates
+    relative to the CG) fixed in body i, from the frame cache; i < 0: a point of the base (lever 0).
+    Inlined into kernels compiled without numba's runtime (:data:`HOT`): no reference counting."""
     if i < 0:
-        return px, py, pz, 0.0, 0.0, 0.0
+        return 0.0, 0.0, 0.0, px, py, pz, 0.0, 0.0, 0.0
     o = i * BODY_STRIDE
-    ox = C[i, 0] * px + C[i, 1] * py + C[i, 2] * pz
-    oy = C[i, 3] * px + C[i, 4] * py + C[i, 5] * pz
-    oz = C[i, 6] * px + C[i, 7] * py + C[i, 8] * pz
-    ux, uy, uz = cross(C[i, 9], C[i, 10], C[i, 11], ox, oy, oz)
-    return y[o] + ox, y[o + 1] + oy, y[o + 2] + oz, y[o + 7] + ux, y[o + 8] + uy, y[o + 9] + uz
+    lx = C[i, 0] * px + C[i, 1] * py + C[i, 2] * pz
+    ly = C[i, 3] * px + C[i, 4] * py + C[i, 5] * pz
+    lz = C[i, 6] * px + C[i, 7] * py + C[i, 8] * pz
+    wx, wy, wz = C[i, 9], C[i, 10], C[i, 11]
+    return (lx, ly, lz, y[o] + lx, y[o + 1] + ly, y[o + 2] + lz,
+            y[o + 7] + wy * lz - wz * ly, y[o + 8] + wz * lx - wx * lz, y[o + 9] + wx * ly - wy * lx)
+
+
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH, inline="always")
+def point_kin_c(y, C, i, px, py, pz):
+    """:func:`point_kin` with the per-body cache of :func:`body_frames` (same arithmetic as the
+    dynamics, :func:`end_kin`)."""
+    _, _, _, x, yy, z, vx, vy, vz = end_kin(y, C, i, px, py, pz)
+    return x, yy, z, vx, vy, vz
 
 
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH, inline="always")
@@ -309,40 +320,22 @@ def joint_wrench_c(y, C, j, joint_i, joint_f):
     matrix products instead of quaternion sandwiches; scalar code only)."""
     a = joint_i[j, 0]
     b = joint_i[j, 1]
-    px, py, pz = joint_f[j, 0], joint_f[j, 1], joint_f[j, 2]
+    _, _, _, xa, ya, za, vax, vay, vaz = end_kin(y, C, a, joint_f[j, 0], joint_f[j, 1], joint_f[j, 2])
+    _, _, _, xb, yb, zb, vbx, vby, vbz = end_kin(y, C, b, joint_f[j, 3], joint_f[j, 4], joint_f[j, 5])
     if a >= 0:
-        o = a * BODY_STRIDE
         A0, A1, A2, A3, A4, A5, A6, A7, A8 = C[a, 0], C[a, 1], C[a, 2], C[a, 3], C[a, 4], C[a, 5], C[a, 6], \
             C[a, 7], C[a, 8]
-        lx = A0 * px + A1 * py + A2 * pz
-        ly = A3 * px + A4 * py + A5 * pz
-        lz = A6 * px + A7 * py + A8 * pz
-        Wx, Wy, Wz = C[a, 9], C[a, 10], C[a, 11]
-        xa, ya, za = y[o] + lx, y[o + 1] + ly, y[o + 2] + lz
-        vax = y[o + 7] + Wy * lz - Wz * ly
-        vay = y[o + 8] + Wz * lx - Wx * lz
-        vaz = y[o + 9] + Wx * ly - Wy * lx
         aw, ax, ay, az = C[a, 12], C[a, 13], C[a, 14], C[a, 15]
+        o = a * BODY_STRIDE
         wax, way, waz = y[o + 10], y[o + 11], y[o + 12]
     else:
         A0, A1, A2, A3, A4, A5, A6, A7, A8 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
-        xa, ya, za, vax, vay, vaz = px, py, pz, 0.0, 0.0, 0.0
         aw, ax, ay, az = 1.0, 0.0, 0.0, 0.0
         wax, way, waz = 0.0, 0.0, 0.0
-    px, py, pz = joint_f[j, 3], joint_f[j, 4], joint_f[j, 5]
     if b >= 0:
-        o = b * BODY_STRIDE
-        lx = C[b, 0] * px + C[b, 1] * py + C[b, 2] * pz
-        ly = C[b, 3] * px + C[b, 4] * py + C[b, 5] * pz
-        lz = C[b, 6] * px + C[b, 7] * py + C[b, 8] * pz
-        Wx, Wy, Wz = C[b, 9], C[b, 10], C[b, 11]
-        xb, yb, zb = y[o] + lx, y[o + 1] + ly, y[o + 2] + lz
-        vbx = y[o + 7] + Wy * lz - Wz * ly
-        vby = y[o + 8] + Wz * lx - Wx * lz
-        vbz = y[o + 9] + Wx * ly - Wy * lx
         bw, bx, by, bz = C[b, 12], C[b, 13], C[b, 14], C[b, 15]
+        Wx, Wy, Wz = C[b, 9], C[b, 10], C[b, 11]  # R_b w_b
     else:
-        xb, yb, zb, vbx, vby, vbz = px, py, pz, 0.0, 0.0, 0.0
         bw, bx, by, bz = 1.0, 0.0, 0.0, 0.0
         Wx, Wy, Wz = 0.0, 0.0, 0.0
     # displacement and its rate in frame a (R_a^T times the B vectors)
@@ -427,39 +420,12 @@ def accumulate_loads(y, line_i, line_f, failed, act, joint_i, joint_f, cont_i, c
         for k in range(6):
             work[i, k] = 0.0
     body_frames(y, work.shape[0], C)
-    # Line elements: straight scalar code. No inline helper that takes an array (they make numba
-    # emit NRT incref/decref -- atomic, out-of-line calls -- around every use in this loop).
+    # Line elements: straight scalar code (the inlined end_kin is free here: no runtime, no refcounts).
     for e in range(line_i.shape[0]):
         a = line_i[e, 1]
         b = line_i[e, 2]
-        px, py, pz = line_f[e, 0], line_f[e, 1], line_f[e, 2]
-        if a >= 0:
-            o = a * BODY_STRIDE
-            lax = C[a, 0] * px + C[a, 1] * py + C[a, 2] * pz  # lever R_a p_a (CG -> point)
-            lay = C[a, 3] * px + C[a, 4] * py + C[a, 5] * pz
-            laz = C[a, 6] * px + C[a, 7] * py + C[a, 8] * pz
-            wx, wy, wz = C[a, 9], C[a, 10], C[a, 11]
-            xa, ya, za = y[o] + lax, y[o + 1] + lay, y[o + 2] + laz
-            vax = y[o + 7] + wy * laz - wz * lay
-            vay = y[o + 8] + wz * lax - wx * laz
-            vaz = y[o + 9] + wx * lay - wy * lax
-        else:
-            lax, lay, laz = 0.0, 0.0, 0.0
-            xa, ya, za, vax, vay, vaz = px, py, pz, 0.0, 0.0, 0.0
-        px, py, pz = line_f[e, 3], line_f[e, 4], line_f[e, 5]
-        if b >= 0:
-            o = b * BODY_STRIDE
-            lbx = C[b, 0] * px + C[b, 1] * py + C[b, 2] * pz
-            lby = C[b, 3] * px + C[b, 4] * py + C[b, 5] * pz
-            lbz = C[b, 6] * px + C[b, 7] * py + C[b, 8] * pz
-            wx, wy, wz = C[b, 9], C[b, 10], C[b, 11]
-            xb, yb, zb = y[o] + lbx, y[o + 1] + lby, y[o + 2] + lbz
-            vbx = y[o + 7] + wy * lbz - wz * lby
-            vby = y[o + 8] + wz * lbx - wx * lbz
-            vbz = y[o + 9] + wx * lby - wy * lbx
-        else:
-            lbx, lby, lbz = 0.0, 0.0, 0.0
-            xb, yb, zb, vbx, vby, vbz = px, py, pz, 0.0, 0.0, 0.0
+        lax, lay, laz, xa, ya, za, vax, vay, vaz = end_kin(y, C, a, line_f[e, 0], line_f[e, 1], line_f[e, 2])
+        lbx, lby, lbz, xb, yb, zb, vbx, vby, vbz = end_kin(y, C, b, line_f[e, 3], line_f[e, 4], line_f[e, 5])
         dx, dy, dz = xb - xa, yb - ya, zb - za
         L = math.sqrt(dx * dx + dy * dy + dz * dz)
         if L > 1e-12:
@@ -604,24 +570,9 @@ def update_failures(y, line_i, line_f, failed, C):
         efail = line_f[e, L_P + 4]
         if efail <= 0.0:
             continue
-        a = line_i[e, 1]
-        b = line_i[e, 2]
-        px, py, pz = line_f[e, 0], line_f[e, 1], line_f[e, 2]
-        if a >= 0:
-            o = a * BODY_STRIDE
-            xa = y[o] + (C[a, 0] * px + C[a, 1] * py + C[a, 2] * pz)
-            ya = y[o + 1] + (C[a, 3] * px + C[a, 4] * py + C[a, 5] * pz)
-            za = y[o + 2] + (C[a, 6] * px + C[a, 7] * py + C[a, 8] * pz)
-        else:
-            xa, ya, za = px, py, pz
-        px, py, pz = line_f[e, 3], line_f[e, 4], line_f[e, 5]
-        if b >= 0:
-            o = b * BODY_STRIDE
-            xb = y[o] + (C[b, 0] * px + C[b, 1] * py + C[b, 2] * pz)
-            yb = y[o + 1] + (C[b, 3] * px + C[b, 4] * py + C[b, 5] * pz)
-            zb = y[o + 2] + (C[b, 6] * px + C[b, 7] * py + C[b, 8] * pz)
-        else:
-            xb, yb, zb = px, py, pz
+        # the same arithmetic as the line loop of accumulate_loads, so both decide alike
+        _, _, _, xa, ya, za, _, _, _ = end_kin(y, C, line_i[e, 1], line_f[e, 0], line_f[e, 1], line_f[e, 2])
+        _, _, _, xb, yb, zb, _, _, _ = end_kin(y, C, line_i[e, 2], line_f[e, 3], line_f[e, 4], line_f[e, 5])
         dx, dy, dz = xb - xa, yb - ya, zb - za
         L = math.sqrt(dx * dx + dy * dy + dz * dz)
         if L - line_f[e, L_P + 1] > efail:
