@@ -11,6 +11,8 @@ numba: any change there starts a fresh cache (a cold compile, ≈ 10 s, reported
 ``base`` is ``$NUMBA_CACHE_DIR`` when set (the Makefile sets ``.numba_cache``), else
 ``$XDG_CACHE_HOME/cspine_ros`` (default ``~/.cache/cspine_ros``). :func:`configure` runs when the
 package is imported, before any kernel is defined (numba fixes a function's cache path then).
+Directories of earlier source versions are left alone (two checkouts may share one base); deleting
+them only costs a recompile.
 """
 
 from __future__ import annotations
