@@ -74,12 +74,12 @@ class StabilityReport:
     max_abs_eig: float  #: [1/s]
     stable_dt: float  #: largest RK4-stable step [s]
     recommended_dt: float  #: [s]
-    stable_dt_neutral: float
-    stable_dt_limits_engaged: float
+    stable_dt_neutral: float  #: linearised with the joint range limits not engaged [s]
+    stable_dt_limits_engaged: float  #: with every joint limit (and contact) engaged [s]
 
     def text(self) -> str:
         return (f"largest |eigenvalue| {self.max_abs_eig:.4g} 1/s; RK4-stable dt {self.stable_dt * 1e6:.1f} us "
-                f"(neutral {self.stable_dt_neutral * 1e6:.1f} us, limits engaged "
+                f"(joint limits free {self.stable_dt_neutral * 1e6:.1f} us, engaged "
                 f"{self.stable_dt_limits_engaged * 1e6:.1f} us); recommended dt {self.recommended_dt * 1e6:g} us")
 
 
