@@ -9,7 +9,8 @@ numba: any change there starts a fresh cache (a cold compile, ≈ 10 s, reported
 ``cspine_ros.model.integrate.compile_time``), unrelated edits keep it.
 
 ``base`` is ``$NUMBA_CACHE_DIR`` when set (the Makefile sets ``.numba_cache``), else
-``$XDG_CACHE_HOME/cspine_ros`` (default ``~/.cache/cspine_ros``). :func:`configure` runs when the
+``$XDG_CACHE_HOME/cspine_ros`` (default ``~/.cache/cspine_ros``); if that cannot be written, the
+system's temporary directory. :func:`configure` runs when the
 package is imported, before any kernel is defined (numba fixes a function's cache path then).
 Directories of earlier source versions are left alone (two checkouts may share one base); deleting
 them only costs a recompile.
@@ -20,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import tempfile
 from pathlib import Path
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -54,13 +56,30 @@ def base_dir() -> Path:
     return Path(xdg) / "cspine_ros"
 
 
-def configure() -> Path:
+def _writable(path: Path) -> bool:
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path):
+            pass
+    except OSError:
+        return False
+    return True
+
+
+def configure() -> Path | None:
     """Point numba's cache at ``base_dir()/cspine_ros-<tag>`` and return that directory.
 
-    Sets ``numba.config.CACHE_DIR`` only (not the environment), so a subprocess derives the same
+    When that directory cannot be written (a read-only home on a vehicle computer, say), the
+    system's temporary directory is used instead, and when that fails too numba's own cache
+    locations are left in place (None is returned): the kernels must always load. Sets
+    ``numba.config.CACHE_DIR`` only (not the environment), so a subprocess derives the same
     directory from the same base instead of nesting one more level."""
     import numba.core.config as numba_config
 
-    path = base_dir() / f"{PREFIX}{source_tag()}"
-    numba_config.CACHE_DIR = str(path)
-    return path
+    name = f"{PREFIX}{source_tag()}"
+    for base in (base_dir(), Path(tempfile.gettempdir()) / f"cspine_ros-numba-{os.getuid()}"):
+        path = base / name
+        if _writable(path):
+            numba_config.CACHE_DIR = str(path)
+            return path
+    return None

@@ -56,3 +56,30 @@ def test_importing_the_package_points_numba_into_the_tagged_directory(tmp_path):
     written = [p for p in tmp_path.rglob("*.nbi")]
     assert written and all(expected in p.parents for p in written)
     assert any("body_frames" in p.name for p in written)
+
+
+def test_an_unwritable_cache_base_falls_back_to_the_temporary_directory(tmp_path):
+    """A read-only cache location must not stop the package from importing (numba would refuse to
+    define a cached kernel): the cache moves to the system's temporary directory."""
+    ro = tmp_path / "readonly"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        if os.access(ro, os.W_OK):  # running as a user who may write anyway (root)
+            blocked = ro / "file"
+            blocked.write_text("")
+            base = blocked  # a regular file: nothing can be created below it, even by root
+        else:
+            base = ro
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(base), TMPDIR=str(tmp_path / "tmp"))
+        (tmp_path / "tmp").mkdir()
+        code = ("import numba.core.config as c\nimport cspine_ros\nprint(c.CACHE_DIR)\n"
+                "from cspine_ros.model import kernels\n")
+        r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
+                           timeout=240)
+        assert r.returncode == 0, r.stderr
+        got = Path(r.stdout.strip().splitlines()[-1])
+        assert got.name == f"{numba_cache.PREFIX}{numba_cache.source_tag()}"
+        assert (tmp_path / "tmp") in got.parents
+    finally:
+        ro.chmod(0o700)
