@@ -198,10 +198,9 @@ def point_kin_c(y, C, i, px, py, pz):
 
 
 @njit(cache=True, error_model="numpy", fastmath=FASTMATH, inline="always")
-def line_state_c(y, C, e, line_i, line_f):
-    """:func:`line_state` using the per-body cache."""
-    xa, ya, za, vax, vay, vaz = point_kin_c(y, C, line_i[e, 1], line_f[e, 0], line_f[e, 1], line_f[e, 2])
-    xb, yb, zb, vbx, vby, vbz = point_kin_c(y, C, line_i[e, 2], line_f[e, 3], line_f[e, 4], line_f[e, 5])
+def line_geometry(xa, ya, za, vax, vay, vaz, xb, yb, zb, vbx, vby, vbz):
+    """Length [m], lengthening rate [m/s] and unit vector a->b of the straight line between two
+    moving points (scalars only)."""
     dx, dy, dz = xb - xa, yb - ya, zb - za
     L = math.sqrt(dx * dx + dy * dy + dz * dz)
     if L > 1e-12:
@@ -209,7 +208,15 @@ def line_state_c(y, C, e, line_i, line_f):
         ux, uy, uz = dx * inv, dy * inv, dz * inv
     else:
         ux, uy, uz = 0.0, 0.0, 1.0
-    Ld = ux * (vbx - vax) + uy * (vby - vay) + uz * (vbz - vaz)
+    return L, ux * (vbx - vax) + uy * (vby - vay) + uz * (vbz - vaz), ux, uy, uz
+
+
+@njit(cache=True, error_model="numpy", fastmath=FASTMATH, inline="always")
+def line_state_c(y, C, e, line_i, line_f):
+    """:func:`line_state` using the per-body cache."""
+    xa, ya, za, vax, vay, vaz = point_kin_c(y, C, line_i[e, 1], line_f[e, 0], line_f[e, 1], line_f[e, 2])
+    xb, yb, zb, vbx, vby, vbz = point_kin_c(y, C, line_i[e, 2], line_f[e, 3], line_f[e, 4], line_f[e, 5])
+    L, Ld, ux, uy, uz = line_geometry(xa, ya, za, vax, vay, vaz, xb, yb, zb, vbx, vby, vbz)
     return L, Ld, ux, uy, uz, xa, ya, za, xb, yb, zb
 
 
@@ -426,14 +433,7 @@ def accumulate_loads(y, line_i, line_f, failed, act, joint_i, joint_f, cont_i, c
         b = line_i[e, 2]
         lax, lay, laz, xa, ya, za, vax, vay, vaz = end_kin(y, C, a, line_f[e, 0], line_f[e, 1], line_f[e, 2])
         lbx, lby, lbz, xb, yb, zb, vbx, vby, vbz = end_kin(y, C, b, line_f[e, 3], line_f[e, 4], line_f[e, 5])
-        dx, dy, dz = xb - xa, yb - ya, zb - za
-        L = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if L > 1e-12:
-            inv = 1.0 / L  # one division, three products
-            ux, uy, uz = dx * inv, dy * inv, dz * inv
-        else:
-            ux, uy, uz = 0.0, 0.0, 1.0
-        Ld = ux * (vbx - vax) + uy * (vby - vay) + uz * (vbz - vaz)
+        L, Ld, ux, uy, uz = line_geometry(xa, ya, za, vax, vay, vaz, xb, yb, zb, vbx, vby, vbz)
         kind = line_i[e, 0]
         fl = failed[e]
         if check_fail and kind == LIGAMENT and not fl:
