@@ -128,8 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     load0 = os.getloadavg()[0]
     print(f"load average (1 min) at start: {load0:.2f}\n")
     est, build_s, warm_s = build_estimator()
-    print(f"one-time model build (Estimator(): load seed model, static equilibrium, numba kernels from cache): "
-          f"{build_s:.2f} s; first-call warm-up ({WARMUP_SAMPLES} samples): {warm_s:.2f} s — both excluded below\n")
+    print("one-time model build (Estimator(): load seed model, static equilibrium, numba kernels from cache, "
+          f"Estimator.warm_up): {build_s:.2f} s; a further {WARMUP_SAMPLES} bag samples: {warm_s:.2f} s "
+          "— both excluded below\n")
 
     print(f"## Serial, one process ({a.repeats} runs per bag)\n")
     print("| bag | samples | rate [Hz] | simulated [s] | wall median [s] | wall best [s] | µs/sample | RTF (median) "
