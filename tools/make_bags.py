@@ -44,6 +44,10 @@ class ShippedBag:
     parameters: dict[str, str]
 
 
+#: Extremes of T1_ZAccel this close together are called one short transient in bags/README.md.
+SHORT_TRANSIENT_S = 0.02
+
+
 def _nbdl_notes(tid: int) -> list[str]:
     """Facts about the record worth knowing before driving a model with it."""
     rec = pulses.nbdl_record(tid)
@@ -52,9 +56,10 @@ def _nbdl_notes(tid: int) -> list[str]:
     v = np.concatenate([[0.0], np.cumsum(0.5 * (rec.ax[1:] + rec.ax[:-1]) * np.diff(rec.t))])
     i_v = int(np.argmin(v))
     return [
-        f"T1_ZAccel swings from {rec.az[i_hi] / pulses.G0:+.1f} g at {rec.t[i_hi] * 1e3:.1f} ms to "
-        f"{rec.az[i_lo] / pulses.G0:+.1f} g at {rec.t[i_lo] * 1e3:.1f} ms: a short transient in the "
-        "published record, kept as it is (the bags are not filtered beyond the pitch).",
+        f"T1_ZAccel extremes: {rec.az[i_hi] / pulses.G0:+.1f} g at {rec.t[i_hi] * 1e3:.1f} ms and "
+        f"{rec.az[i_lo] / pulses.G0:+.1f} g at {rec.t[i_lo] * 1e3:.1f} ms"
+        + (" (a short transient)" if abs(rec.t[i_hi] - rec.t[i_lo]) <= SHORT_TRANSIENT_S else "")
+        + " in the published record, kept as they are (the bags are not filtered beyond the pitch).",
         f"peak T1 flexion {np.degrees(rec.theta[i_th]):.1f} deg at {rec.t[i_th] * 1e3:.1f} ms; "
         f"peak T1 pitch rate {np.abs(np.gradient(rec.theta, rec.t)).max():.2f} rad/s.",
         f"integral of T1_XAccel: {v[i_v]:.2f} m/s at {rec.t[i_v] * 1e3:.1f} ms, {v[-1]:.2f} m/s at the "

@@ -253,8 +253,10 @@ def _tension_s(kind, L, Ld, p0, p1, p2, p3, p4, p5, r, act, failed):
 def line_tension(kind, L, Ld, lf, e, act, failed):
     """Axial force of a line element, positive = tension (pulls its ends together) [N].
 
-    MUSCLE (seed eq. 1): act*F_MTE*(1 + q*(L - l0)/l0) + k2*(exp(k1*(L - l0)) - 1) for L >= l0
-      + k3*Ld; a muscle can only pull, so the sum is clipped at 0. p = [F_MTE, k1, k2, k3, l0, q].
+    MUSCLE (seed eq. 1): max(0, act*F_MTE*(1 + q*(L - l0)/l0)) + k2*(exp(k1*(L - l0)) - 1) for
+      L >= l0 + k3*Ld; the active term is floored at 0 on its own (shortened beyond l0/q it gives
+      nothing, it never pushes), and a muscle can only pull, so the sum is clipped at 0 as well.
+      p = [F_MTE, k1, k2, k3, l0, q].
     LIGAMENT: tension-only, elongation e = L - Ls; quadratic toe up to e_toe then linear with slope
       k (C1-continuous), + c*Ld while taut; carries nothing once failed. p = [k, Ls, e_toe, c, e_fail].
     DISC (compression segment): pushes only while shorter than L0: P = k*d + k3*d^3 - c*Ld with
