@@ -668,6 +668,9 @@ def _section_spec(model: Model, meta: Mapping[str, Any], key: str, default: Mapp
     except KeyError as exc:
         raise ValueError(f"model {model.name!r}: meta.{key} = {spec!r} is invalid: {exc}; bodies "
                          f"{model.body_names}, points e.g. {sorted(model.points)[:6]}") from None
+    if any(b < 0 for b in bodies):  # index -1 would silently mark the last moving body
+        raise ValueError(f"model {model.name!r}: meta.{key}.bodies = {spec['bodies']!r} contains the base; a "
+                         f"section cuts around moving bodies (bodies: {model.body_names})")
     mask = np.zeros(model.nb, dtype=np.bool_)
     mask[bodies] = True
     return mask, int(pb), np.ascontiguousarray(local, dtype=np.float64), int(fb), spec

@@ -414,6 +414,13 @@ def test_model_meta_sections_are_used(initial):
     assert ends.shape == (len(est.element_names), 2, 3)
 
 
+def test_a_section_that_contains_the_base_is_rejected(initial):
+    model, state = initial
+    bad = model.replace(meta={**model.meta, "lower_neck": {"bodies": ["head", "base"], "point": "base.cg"}})
+    with pytest.raises(ValueError, match=r"meta\.lower_neck\.bodies .* contains the base"):
+        Estimator(EstimatorConfig(criteria_dummy=None), initial=(bad, state))
+
+
 def test_gravity_initialisation_mid_crash_falls_back_to_upright(initial):
     est = make(initial)
     o = est.push(NS, [-100.0, 0.0, G], [0.0, 0.0, 0.0])  # started during a 10 g pulse
