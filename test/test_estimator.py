@@ -506,3 +506,50 @@ def test_warm_up_leaves_the_estimator_as_constructed(initial):
             assert list(a[k]) == list(b[k]), k
         else:
             np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+def test_criteria_equal_batch_criteria_of_the_estimator_s_own_j211_outputs(initial):
+    """The streaming criteria must be fed the J211 quantities the estimator reports: recomputing
+    HIC15, BrIC, Nij, Nkm and the peak neck tension in batch from run_series' own columns (REP-103
+    head axes converted here with diag(1, -1, -1), independently of the estimator) gives the running
+    values it reports. Catches a sign or axis slip between the outputs and the criteria (e.g. -My to
+    Nij, head angular velocity without the J211 flip)."""
+    from cspine_ros.criteria import bric, hic15, nij, nkm
+
+    t, f, w = _pulse(600, 2000.0, peak_g=20.0, spin=True)
+    w[:, 0] += 3.0 * np.sin(np.linspace(0, 3 * np.pi, len(t)))  # roll rate too: all three axes of BrIC
+    est = make(initial, criteria_dummy="hiii_50m", criteria_period=1)
+    res = run_series(est, t, f, w)
+    final = {c.name: c for c in est.criteria()}
+    ts = res["t"] - res["t"][0]
+    j211 = np.array([1.0, -1.0, -1.0])
+    a_g = np.linalg.norm(res["head_acceleration"], axis=1) / G
+    om = res["head_angular_velocity"] * j211
+    fn = res["upper_neck_force"] * j211
+    mn = res["upper_neck_moment"] * j211
+    np.testing.assert_allclose(fn, res["upper_neck_force_j211"], rtol=0, atol=1e-9)
+    assert math.isclose(final["hic15"].running, hic15(ts, a_g).value, rel_tol=1e-9)
+    assert math.isclose(final["bric"].running, bric(ts, *om.T).value, rel_tol=1e-12)
+    n = nij(ts, fn[:, 2], mn[:, 1], "hiii_50m")
+    assert math.isclose(final["nij"].running, n.value, rel_tol=1e-12)
+    assert final["nij"].mode == n.mode
+    k = nkm(ts, fn[:, 0], mn[:, 1])
+    assert math.isclose(final["nkm"].running, k.value, rel_tol=1e-12)
+    assert math.isclose(final["neck_tension"].running, max(0.0, fn[:, 2].max()), rel_tol=1e-12)
+    assert final["nij"].running > 0.05 and final["bric"].running > 0.05  # a real load, not zeros
+
+
+def test_head_angular_velocity_includes_the_base_rotation(initial):
+    """At equilibrium in a base turning at constant rate, the head turns with it: its absolute
+    angular velocity in head axes is R_head^T Omega (the base's rate is not dropped)."""
+    n = 400
+    t = stamps(n, 1000.0)
+    om = np.array([0.0, 0.0, 0.8])  # yaw: gravity stays on z
+    f = np.tile([0.0, 0.0, G], (n, 1))
+    w = np.tile(om, (n, 1))
+    est = make(initial)
+    outs = outputs(est, t, f, w)
+    o = outs[-1]
+    R = rot(o.head_orientation)
+    np.testing.assert_allclose(o.head_angular_velocity, R.T @ om, atol=0.02)
+    assert abs(o.head_angular_velocity[2]) > 0.7
