@@ -28,6 +28,9 @@ from cspine_ros.estimator import (
 
 G = 9.80665
 NS = 1_000_000_000
+#: finite differences at 10 kHz against the estimator's head acceleration (fraction of its peak)
+FD_TOLERANCE = 0.02
+FD_TOLERANCE_ROTATING = 0.005
 
 
 @pytest.fixture(scope="module")
@@ -198,7 +201,38 @@ def test_head_acceleration_matches_finite_differences_of_the_trajectory(initial)
     a_est = np.array([o.head_acceleration_base for o in outs[1:-1]])
     scale = np.max(np.abs(a_est))
     assert scale > 50.0
-    assert np.max(np.abs(a_fd - a_est)) < 0.02 * scale
+    assert np.max(np.abs(a_fd - a_est)) < FD_TOLERANCE * scale
+
+
+def test_head_acceleration_matches_finite_differences_in_a_rotating_base(initial):
+    """The same with the base pitching and yawing: a = a_O + r'' + Om' x r + Om x (Om x r) + 2 Om x r'
+    in base axes, every frame term computed here from the input gyro (its rate by finite differences)
+    and the head trajectory, none taken from the estimator's equations of motion. This checks the
+    reported acceleration against the reported trajectory (dropping any frame term from the output
+    computation fails it; tried); the dynamics' own frame terms are checked in closed form by
+    test/engine/test_engine_closed_forms.py."""
+    rate = 10_000.0
+    t, f, w = _pulse(1500, rate, spin=True)
+    est = make(initial)
+    outs = outputs(est, t, f, w)
+    r = np.array([o.head_position for o in outs])
+    h = 1.0 / rate
+    rd = (r[2:] - r[:-2]) / (2 * h)
+    rdd = (r[2:] - 2 * r[1:-1] + r[:-2]) / h**2
+    om = w[1:-1]  # IMU frame = base frame here
+    omd = (w[2:] - w[:-2]) / (2 * h)
+    rc = r[1:-1]
+    frame = np.cross(omd, rc) + np.cross(om, np.cross(om, rc)) + 2 * np.cross(om, rd)
+    a_fd = np.array([o.base_specific_force + o.gravity for o in outs[1:-1]]) + rdd + frame
+    a_est = np.array([o.head_acceleration_base for o in outs[1:-1]])
+    # the pulse's rate has corners at 10 and 110 ms (where a central and the estimator's one-sided
+    # difference of the gyro must differ): leave out 0.3 ms around them
+    tr = (t[1:-1] - t[0]) / NS
+    smooth = (np.abs(tr - 0.01) > 3e-4) & (np.abs(tr - 0.11) > 3e-4)
+    scale = np.max(np.abs(a_est))
+    assert scale > 50.0 and np.max(np.abs(frame)) > 0.1 * scale  # the frame terms matter here
+    err = np.max(np.abs(a_fd - a_est)[smooth])
+    assert err < FD_TOLERANCE_ROTATING * scale, (err, scale)  # measured: 0.2 m/s^2 of 258
 
 
 def test_frontal_pulse_flexes_the_head_with_positive_j211_moment(initial):
