@@ -93,8 +93,14 @@ def test_equilibrium_is_stable_to_a_push(seed):
     head = mt.body("head")
     h0 = st.position(head)
     st.y[head * 13 + 7] += 0.05  # 5 cm/s forward
-    advance(mt, st, Excitation.rest(), Excitation.rest(), 3.0)
-    assert np.linalg.norm(st.position(head) - h0) < 1e-3
+    d = []
+    for _ in range(300):
+        advance(mt, st, Excitation.rest(), Excitation.rest(), 0.01)
+        d.append(np.linalg.norm(st.position(head) - h0))
+    d = np.array(d)
+    assert d[:50].max() > 1e-4  # the push did move the head
+    assert d[-50:].max() < 0.05 * d[:50].max()  # and decays (measured: 3.4 mm, then 5e-8 m in the last 0.5 s)
+    assert d[-1] < 1e-3
 
 
 def test_at_rest_upper_neck_carries_head_weight_plus_tone_in_compression(seed):
