@@ -152,8 +152,8 @@ def test_package_data_is_installed() -> None:
 def test_console_script_resolves(name: str, module: str, attr: str) -> None:
     assert module.startswith(f"{PACKAGE}.") and attr, f"{name}: malformed entry point"
     rel = Path(*module.split("."))
-    if not ((ROOT / rel).with_suffix(".py").is_file() or (ROOT / rel / "__init__.py").is_file()):
-        pytest.skip(f"{name}: module {module} is not written yet")
+    assert (ROOT / rel).with_suffix(".py").is_file() or (ROOT / rel / "__init__.py").is_file(), (
+        f"{name}: module {module} does not exist")
     mod = importlib.import_module(module)
     func = getattr(mod, attr, None)
     assert callable(func), f"{name}: {module}:{attr} is not a callable"
