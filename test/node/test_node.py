@@ -221,13 +221,22 @@ def test_reset_service_returns_to_equilibrium_and_starts_a_new_event(cspine_node
     assert d["resets"] == "1" and d["event_active"] == "False"
 
 
+def _wait_for_node_clock(h, t_ns: int, timeout: float = 10.0) -> None:
+    """Until the in-process node's ROS clock reads the /clock time just published (no fixed sleep:
+    under CPU load /clock may take longer than any guess)."""
+    end = time.monotonic() + timeout
+    while h.node.get_clock().now().nanoseconds != t_ns:
+        assert time.monotonic() < end, f"node clock {h.node.get_clock().now().nanoseconds} never reached {t_ns}"
+        time.sleep(0.005)
+
+
 def test_use_sim_time_follows_clock(cspine_node, model_file):
     h = cspine_node({"model_file": str(model_file), "use_sim_time": True, "deadline": 0.1,
                      "diagnostics_period": 0.2, "injury.decimation": 0})
     t_sim = 100 * NS
     n = 50
     h.publish_clock(t_sim + n * 1_000_000)
-    time.sleep(0.3)  # let /clock arrive
+    _wait_for_node_clock(h, t_sim + n * 1_000_000)
     for k in range(n):  # stamps at most 50 ms behind the sim clock: within the 0.1 s deadline
         h.publish_imu(t_sim + k * 1_000_000, (0.0, 0.0, G))
     h.wait_for("head/pose", n)
@@ -238,7 +247,7 @@ def test_use_sim_time_follows_clock(cspine_node, model_file):
     assert diag.header.stamp.sec * NS + diag.header.stamp.nanosec == t_sim + n * 1_000_000  # the sim clock
     # /clock jumps 1 s ahead: the next sample's outputs are 1 s late on the node clock: a deadline miss
     h.publish_clock(t_sim + n * 1_000_000 + NS)
-    time.sleep(0.3)
+    _wait_for_node_clock(h, t_sim + n * 1_000_000 + NS)
     h.publish_imu(t_sim + n * 1_000_000, (0.0, 0.0, G))
     h.wait_for("head/pose", n + 1)
     d = h.diagnostics_values(lambda v: v["received"] == str(n + 1) and v["deadline_misses"] == "1")
