@@ -78,7 +78,7 @@ def test_rest_state_signs_and_units(initial):
         assert np.max(np.abs(o.head_acceleration)) < 1e-6  # static: inertial acceleration zero
         assert o.head_acceleration_g < 1e-6
         # an accelerometer on the head reads +g along the (nearly vertical) head z axis (REP-145)
-        assert o.head_specific_force[2] == pytest.approx(G * math.cos(math.asin(0.0)), rel=1e-3)
+        assert o.head_specific_force[2] == pytest.approx(G, rel=1e-3)  # head tilt at rest is tiny: cos ~ 1
         # the neck carries the head's weight in compression: neck pushes the head UP (REP-103 +z) ...
         assert o.upper_neck_force[2] > 0
         # ... which is J211 Fz < 0 (compression; J211 z points down), magnitude m_head g
