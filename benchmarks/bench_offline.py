@@ -26,7 +26,6 @@ Figures, not a test: nothing here asserts. Times come from time.perf_counter on 
 from __future__ import annotations
 
 import argparse
-import hashlib
 import multiprocessing as mp
 import os
 import platform
@@ -43,6 +42,7 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
 
 from cspine_ros.bagio import ImuSeries, read_imu_bag  # noqa: E402
+from cspine_ros.estimator import series_digest  # noqa: E402
 
 BAGS_DIR = ROOT / "bags"
 WARMUP_SAMPLES = 200
@@ -50,17 +50,6 @@ WARMUP_SAMPLES = 200
 
 def shipped_bags() -> list[Path]:
     return sorted(p for p in BAGS_DIR.iterdir() if (p / "metadata.yaml").is_file())
-
-
-def digest(res: dict[str, np.ndarray]) -> str:
-    """SHA-256 of every numeric output array of run_series (bit-exact fingerprint of a run)."""
-    h = hashlib.sha256()
-    for key in sorted(res):
-        arr = np.asarray(res[key])
-        if arr.dtype != object:
-            h.update(key.encode())
-            h.update(np.ascontiguousarray(arr).tobytes())
-    return h.hexdigest()
 
 
 def build_estimator() -> tuple[Any, float, float]:
@@ -108,7 +97,7 @@ def _ready(barrier: Any) -> tuple[int, float]:
 def _run_bag(path: str) -> tuple[str, int, float, float, float, str]:
     s = read_imu_bag(path)
     wall, cpu, res = run_once(_EST, s)
-    return Path(path).name, os.getpid(), wall, cpu, s.duration, digest(res)
+    return Path(path).name, os.getpid(), wall, cpu, s.duration, series_digest(res)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -145,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
             wall, cpu, res = run_once(est, s)
             walls.append(wall)
             cpus.append(cpu)
-        serial_digest[name] = digest(res)
+        serial_digest[name] = series_digest(res)
         med = statistics.median(walls)
         tot_sim += s.duration
         tot_wall += med

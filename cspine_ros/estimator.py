@@ -41,6 +41,7 @@ in compression: Fz_J211 = -m_head g < 0.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 from collections.abc import Mapping, Sequence
@@ -1023,3 +1024,15 @@ def run_series(estimator: Estimator, t: ArrayLike, f: ArrayLike, w: ArrayLike) -
     result["rejected_index"] = np.asarray(rej_i, dtype=np.int64)
     result["rejected_reason"] = np.asarray(rej_r, dtype=object)
     return result
+
+
+def series_digest(result: Mapping[str, Any]) -> str:
+    """SHA-256 of every numeric array of a :func:`run_series` result, keys in sorted order: a bit-exact
+    fingerprint of a run (two runs agree to the last bit iff their digests are equal)."""
+    h = hashlib.sha256()
+    for key in sorted(result):
+        arr = np.asarray(result[key])
+        if arr.dtype != object:
+            h.update(key.encode())
+            h.update(np.ascontiguousarray(arr).tobytes())
+    return h.hexdigest()

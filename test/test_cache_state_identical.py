@@ -23,21 +23,12 @@ BAG = bags_dir() / "nbdl_1635"
 #: Replays a bag through a fresh estimator and returns a SHA-256 of every numeric output array
 #: (run in a subprocess with ``print(replay_digest(bag))`` and in this process alike).
 _REPLAY = r"""
-import hashlib
-import numpy as np
 from cspine_ros.bagio import read_imu_bag
-from cspine_ros.estimator import Estimator, EstimatorConfig, run_series
+from cspine_ros.estimator import Estimator, EstimatorConfig, run_series, series_digest
 
 def replay_digest(bag):
     s = read_imu_bag(bag)
-    res = run_series(Estimator(EstimatorConfig(criteria_period=5)), s.stamp_ns, s.f, s.w)
-    h = hashlib.sha256()
-    for key in sorted(res):
-        a = np.asarray(res[key])
-        if a.dtype != object:
-            h.update(key.encode())
-            h.update(np.ascontiguousarray(a).tobytes())
-    return h.hexdigest()
+    return series_digest(run_series(Estimator(EstimatorConfig(criteria_period=5)), s.stamp_ns, s.f, s.w))
 """
 
 
