@@ -147,17 +147,22 @@ def test_invalid_parameter_file_errors(tmp_path):
 
 @pytest.mark.slow
 def test_nbdl_run_reproduces_stored_scores(seed):
-    """Regression: subject 1635 rerun now gives the scores stored by cspine-validate."""
+    """Regression (change detection, not a check of correctness): all five subjects rerun now give
+    the scores stored by cspine-validate in validation/scores.json, which the README table quotes,
+    including which channels meet the targets. After a deliberate model change: `make validate`."""
     from cspine_ros.validation import validate
 
-    stored = json.loads((share_dir() / "validation" / "scores.json").read_text())
-    ref = next(r for r in stored if r["test_id"] == 1635)
+    stored = {r["test_id"]: r for r in json.loads((share_dir() / "validation" / "scores.json").read_text())}
     _, mt, s, _ = seed
-    res, _ = validate(mt, s, (1635,))
-    for got, want in zip(res[0].channels, ref["channels"], strict=True):
-        assert got.channel == want["channel"]
-        assert got.iso_vs_corridor == pytest.approx(want["iso_vs_corridor"], abs=1e-6)
-        assert got.model_peak == pytest.approx(want["model_peak"], rel=1e-6)
+    res, _ = validate(mt, s, tuple(sorted(stored)))
+    assert [r.test_id for r in res] == sorted(stored)
+    for r in res:
+        for got, want in zip(r.channels, stored[r.test_id]["channels"], strict=True):
+            assert got.channel == want["channel"]
+            assert got.iso_vs_corridor == pytest.approx(want["iso_vs_corridor"], abs=1e-6)
+            assert got.model_peak == pytest.approx(want["model_peak"], rel=1e-6)
+            assert got.peak_error_vs_corridor == pytest.approx(want["peak_error_vs_corridor"], abs=1e-6)
+            assert got.meets_targets == want["meets_targets"], (r.test_id, got.channel)
 
 
 def test_configured_dt_stays_stable_along_an_nbdl_crash(seed):
