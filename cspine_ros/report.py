@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from cspine_ros import bagio
+from cspine_ros.criteria.hic import hic15
 from cspine_ros.estimator import CriterionValue, Output
 
 __all__ = ["OUTPUT_TOPICS", "head_pitch_deg", "summarise", "summary_table", "write_run_outputs"]
@@ -91,29 +92,6 @@ def _peak(v: np.ndarray, t: np.ndarray) -> tuple[float, float]:
     return float(v[i]), float(t[i])
 
 
-def _hic15_window(t: np.ndarray, a_g: np.ndarray, width: float = 0.015) -> tuple[float, float, float]:
-    """(HIC15, t1, t2) over the resultant head acceleration [g] sampled at t [s] (trapezoid integral)."""
-    n = t.size
-    if n < 2:
-        return math.nan, math.nan, math.nan
-    cum = np.concatenate([[0.0], np.cumsum(0.5 * (a_g[1:] + a_g[:-1]) * np.diff(t))])
-    best, b1, b2 = 0.0, math.nan, math.nan
-    j0 = 0
-    for i in range(n - 1):
-        j_end = int(np.searchsorted(t, t[i] + width + 1e-12, side="right"))
-        j0 = max(j0, i + 1)
-        js = np.arange(i + 1, j_end)
-        if js.size == 0:
-            continue
-        dt = t[js] - t[i]
-        avg = (cum[js] - cum[i]) / dt
-        hic = dt * np.power(np.maximum(avg, 0.0), 2.5)
-        k = int(np.argmax(hic))
-        if hic[k] > best:
-            best, b1, b2 = float(hic[k]), float(t[i]), float(t[js[k]])
-    return best, b1, b2
-
-
 def summarise(bag_path: str | os.PathLike[str], series: Mapping[str, np.ndarray],
               criteria_summary: Iterable[CriterionValue]) -> dict[str, Any]:
     """The summary.json content (see module docstring)."""
@@ -139,7 +117,9 @@ def summarise(bag_path: str | os.PathLike[str], series: Mapping[str, np.ndarray]
                 "ratio_to_limit": _f(c.value / c.limit) if math.isfinite(c.limit) and c.limit else None,
                 "level": {0: "OK", 1: "WARN", 2: "ERROR"}.get(c.level, str(c.level)), "mode": c.mode}
 
-    hic, t1, t2 = _hic15_window(t, np.asarray(series["head_acceleration_g"], dtype=float))
+    # the window of the criteria package's exact HIC15 over the same resultant (t1, t2 for the report)
+    hw = hic15(t, np.asarray(series["head_acceleration_g"], dtype=float)) if t.size >= 2 else None
+    hic, t1, t2 = (hw.value, hw.t1, hw.t2) if hw is not None else (math.nan, math.nan, math.nan)
     hc = crits.get("hic15")
     nij = crits.get("nij")
     ti = int(np.argmax(uf[:, 2])) if uf.size else 0
@@ -168,7 +148,7 @@ def summarise(bag_path: str | os.PathLike[str], series: Mapping[str, np.ndarray]
         },
         "hic15": {"value": _f(hc.value) if hc else _f(hic), "t1": _f(t1), "t2": _f(t2),
                   "limit": _f(hc.limit) if hc else None,
-                  "note": "t1/t2 from the HIC15 window search over the head resultant acceleration"},
+                  "note": "t1/t2 of the HIC15 window (cspine_ros.criteria.hic15) over the head resultant acceleration"},
         "nij": {"value": _f(nij.value) if nij else None, "mode": nij.mode if nij else "",
                 "limit": _f(nij.limit) if nij else None,
                 "time": _f(nij.time - t0) if nij and math.isfinite(nij.time) else None},

@@ -7,10 +7,13 @@ import math
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cspine_ros.bagio import iter_bag_messages, ns_from_stamp, read_imu_bag
 from cspine_ros.cli.run import main
+from cspine_ros.criteria import hic15
+from cspine_ros.estimator import Estimator, EstimatorConfig, run_series
 from cspine_ros.paths import bags_dir
 
 BAG = bags_dir() / "nbdl_1635"
@@ -32,11 +35,24 @@ def test_files_and_summary(run_out: Path) -> None:
     for key in ("head_x_displacement", "head_z_displacement", "head_pitch", "upper_neck_tension",
                 "upper_neck_compression", "upper_neck_shear"):
         assert math.isfinite(p[key]["value"]), key
-    assert 20.0 < abs(p["head_pitch"]["value"]) < 150.0
-    assert 10.0 < abs(p["head_x_displacement"]["value"]) < 500.0
-    assert s["hic15"]["value"] > 0 and s["hic15"]["t1"] < s["hic15"]["t2"]
-    assert s["nij"]["mode"] in ("nte", "ntf", "nce", "ncf")
+    # the same bag through an estimator in this process: the summary reports exactly its numbers
+    est = Estimator(EstimatorConfig())
+    bag = read_imu_bag(BAG)
+    res = run_series(est, bag.stamp_ns, bag.f, bag.w)
+    crit = {c.name: c for c in est.criteria()}
+    t = (res["stamp_ns"] - res["stamp_ns"][0]) * 1e-9
+    dx = (res["head_position"][:, 0] - res["head_position"][0, 0]) * 1e3
+    assert p["head_x_displacement"]["value"] == pytest.approx(dx[np.argmax(np.abs(dx))], rel=1e-12)
+    fz = res["upper_neck_force_j211"][:, 2]
+    assert p["upper_neck_tension"]["value"] == pytest.approx(max(fz.max(), 0.0), rel=1e-12)
+    assert p["upper_neck_compression"]["value"] == pytest.approx(max(-fz.min(), 0.0), rel=1e-12)
+    h = hic15(t, res["head_acceleration_g"])
+    assert s["hic15"]["value"] == pytest.approx(crit["hic15"].value, rel=1e-12)
+    assert s["hic15"]["value"] == pytest.approx(h.value, rel=1e-9)  # stream == batch
+    assert (s["hic15"]["t1"], s["hic15"]["t2"]) == pytest.approx((h.t1, h.t2), abs=1e-9)
+    assert s["nij"]["value"] == pytest.approx(crit["nij"].value, rel=1e-12) and s["nij"]["mode"] == crit["nij"].mode
     assert s["criteria"]["hic15"]["limit"] == 700.0
+    assert 20.0 < abs(p["head_pitch"]["value"]) < 150.0  # a crash, not a still record
     header = (run_out / "timeseries.csv").read_text().splitlines()[0]
     assert header.startswith("time [s],") and "upper_neck_force_j211.z [N]" in header
 
