@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import sys
 import tempfile
 from pathlib import Path
 
@@ -51,7 +52,9 @@ def base_dir() -> Path:
     """The directory under which the tagged cache directories live."""
     env = os.environ.get("NUMBA_CACHE_DIR")
     if env:
-        return Path(env)
+        p = Path(env)
+        # already a tagged directory (set by configure() in this process or in a parent one)
+        return p.parent if p.name.startswith(PREFIX) else p
     xdg = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(xdg) / "cspine_ros"
 
@@ -71,15 +74,18 @@ def configure() -> Path | None:
 
     When that directory cannot be written (a read-only home on a vehicle computer, say), the
     system's temporary directory is used instead, and when that fails too numba's own cache
-    locations are left in place (None is returned): the kernels must always load. Sets
-    ``numba.config.CACHE_DIR`` only (not the environment), so a subprocess derives the same
-    directory from the same base instead of nesting one more level."""
-    import numba.core.config as numba_config
+    locations are left in place (None is returned): the kernels must always load.
 
+    Sets ``NUMBA_CACHE_DIR`` in the environment, which numba reads when it is imported (so importing
+    the package does not import numba; subprocesses inherit the same directory), and numba's config
+    as well if numba is already imported."""
     name = f"{PREFIX}{source_tag()}"
     for base in (base_dir(), Path(tempfile.gettempdir()) / f"cspine_ros-numba-{os.getuid()}"):
-        path = base / name
+        path = (base / name).absolute()
         if _writable(path):
-            numba_config.CACHE_DIR = str(path)
+            os.environ["NUMBA_CACHE_DIR"] = str(path)
+            config = sys.modules.get("numba.core.config")
+            if config is not None:
+                config.CACHE_DIR = str(path)
             return path
     return None

@@ -83,3 +83,20 @@ def test_an_unwritable_cache_base_falls_back_to_the_temporary_directory(tmp_path
         assert (tmp_path / "tmp") in got.parents
     finally:
         ro.chmod(0o700)
+
+
+def test_importing_the_package_does_not_import_numba_and_subprocesses_do_not_nest(tmp_path):
+    """Light tools (cspine-bag, the pytest plugin) should not pay for importing numba; the directory
+    travels to subprocesses through NUMBA_CACHE_DIR, and a child that imports the package again
+    keeps it instead of adding another cspine_ros-<tag> level."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    child = "import cspine_ros, os; print(os.environ['NUMBA_CACHE_DIR'])"
+    code = ("import os, subprocess, sys\nimport cspine_ros\nprint('numba' in sys.modules)\n"
+            "print(os.environ['NUMBA_CACHE_DIR'])\n"
+            f"print(subprocess.run([sys.executable, '-c', {child!r}], capture_output=True, text=True).stdout.strip())\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stderr
+    imported, parent_dir, child_dir = r.stdout.strip().splitlines()[-3:]
+    expected = str(tmp_path / f"{numba_cache.PREFIX}{numba_cache.source_tag()}")
+    assert imported == "False"
+    assert parent_dir == expected and child_dir == expected
