@@ -663,17 +663,14 @@ def _section_spec(model: Model, meta: Mapping[str, Any], key: str, default: Mapp
     spec = dict(default)
     spec.update(meta.get(key) or {})
     try:
-        bodies = [model.body(b) for b in spec["bodies"]]
+        mask = model.body_mask(spec["bodies"])
         pb, local = model.points[spec["point"]]
         fb = model.body(spec.get("frame", "base"))
     except KeyError as exc:
         raise ValueError(f"model {model.name!r}: meta.{key} = {spec!r} is invalid: {exc}; bodies "
                          f"{model.body_names}, points e.g. {sorted(model.points)[:6]}") from None
-    if any(b < 0 for b in bodies):  # index -1 would silently mark the last moving body
-        raise ValueError(f"model {model.name!r}: meta.{key}.bodies = {spec['bodies']!r} contains the base; a "
-                         f"section cuts around moving bodies (bodies: {model.body_names})")
-    mask = np.zeros(model.nb, dtype=np.bool_)
-    mask[bodies] = True
+    except ValueError as exc:
+        raise ValueError(f"model {model.name!r}: meta.{key}.bodies = {spec['bodies']!r} is invalid: {exc}") from None
     return mask, int(pb), np.ascontiguousarray(local, dtype=np.float64), int(fb), spec
 
 

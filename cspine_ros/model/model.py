@@ -10,6 +10,7 @@ See docs/engine.md for the file format.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -70,6 +71,18 @@ class Model:
             return self.body_names.index(name)
         except ValueError:
             raise KeyError(f"unknown body {name!r}; bodies: {self.body_names}") from None
+
+    def body_mask(self, names: Sequence[str]) -> np.ndarray:
+        """(nb,) bool mask of the named moving bodies: the body set of a section cut. KeyError for an
+        unknown name; ValueError for the base (its index -1 would mark the last moving body)."""
+        mask = np.zeros(self.nb, dtype=np.bool_)
+        for name in names:
+            i = self.body(name)
+            if i < 0:
+                raise ValueError(f"the base cannot be in the cut {list(names)!r} (it contains the base); cut around "
+                                 f"the moving bodies on the other side instead (bodies: {self.body_names})")
+            mask[i] = True
+        return mask
 
     def point_in_base(self, ref: str) -> np.ndarray:
         """Neutral-posture position in B of a named point 'body.point' [m]."""

@@ -57,13 +57,7 @@ def section_load(model: Model, state: State, bodies: tuple[str, ...], point: str
     """Resultant force and moment that all elements crossing the cut around ``bodies`` exert ON
     those bodies, reduced to the current position of named ``point``, expressed in body ``frame``
     (default: B). E.g. upper neck = section_load(m, s, ('head',), 'head.occipital_condyles', 'head')."""
-    mask = np.zeros(model.nb, dtype=np.bool_)
-    for b in bodies:
-        i = model.body(b)
-        if i < 0:  # index -1 would silently mark the last moving body
-            raise ValueError(f"section_load: the base cannot be in the cut {bodies!r}; cut around the moving "
-                             f"bodies on the other side instead (bodies: {model.body_names})")
-        mask[i] = True
+    mask = model.body_mask(bodies)
     p = point_position(model, state, point)
     acc = np.zeros(6)
     K.section_wrench(state.y, mask, p[0], p[1], p[2], model.line_i, model.line_f, state.failed,
