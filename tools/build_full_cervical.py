@@ -144,6 +144,9 @@ TUNING = {
     "trapezius_acromial": 0.0,
     # HYOID's scalenus anterior and posterior (ribs 1–2 -> C4 / C5) beside the seed's 15 groups: 1 = included
     "scalenes_anterior_posterior": 0.0,
+    # the joints' rotational damping integrated implicitly after each RK4 step (cspine_ros.model.implicit_damping):
+    # 1 = every joint, 0 = inside the RK4 stages
+    "implicit_joint_damping": 0.0,
 }
 
 
@@ -349,6 +352,7 @@ def build(ref: Path) -> tuple[dict, dict]:
                                                f"lateral bending: {lb_src}; extension: see curve_negative; axial: {ar_src}"),
             "rotational_damping": Q([round(lat_ax_tau(name) * k_lb, 5), 0.0, round(lat_ax_tau(name) * k_ar, 5)],
                                     "N m s/rad", damping_source(name)),
+            **({"rotational_damping_integration": "implicit"} if TUNING["implicit_joint_damping"] else {}),
             # range stops (every axis): the full_neck/README.md end-of-range form M = k_e (exp((θ − θ_r)/θ_s) − 1)
             # with k_e = 1 N·m, θ_s = 2° [L], i.e. slope k_e/θ_s at the bound, capped STOP_CAP_DEG beyond it.
             # Lateral/axial bound: the one-side range; flexion/extension: the end of the source curve (set

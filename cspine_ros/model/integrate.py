@@ -1,6 +1,8 @@
 """Solvers: the compiled fixed-step RK4 (real time) and a scipy ``solve_ivp`` reference.
 
-Both integrate the one derivative in :func:`cspine_ros.model.kernels.derivative`.
+Both integrate the one derivative in :func:`cspine_ros.model.kernels.derivative`; for a model with
+implicit joints the fixed-step solver splits their rotational damping off the RK4 stages
+(:mod:`cspine_ros.model.implicit_damping`), the reference integrates the whole derivative.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from cspine_ros.model import kernels as K
+from cspine_ros.model.implicit_damping import rk4_advance_split
 from cspine_ros.model.model import Model
 from cspine_ros.model.state import Excitation, State
 
@@ -27,6 +30,8 @@ class Workspace:
         self.ex = np.zeros(K.EXC_SIZE)
         self.out = np.zeros(model.ny)
         self.no_failures = np.zeros(len(model.line_names), np.bool_)
+        n = model.n_implicit
+        self.implicit = np.zeros((n + 1, n))  #: the implicit damping solve: matrix rows, then the right side
 
     def data(self, failed: np.ndarray | None = None) -> K.KData:
         """The kernels' mutable data with this ligament-failure history (default: none failed; the
@@ -39,7 +44,8 @@ _WS: dict[int, Workspace] = {}
 
 def workspace(model: Model) -> Workspace:
     ws = _WS.get(id(model))
-    if ws is None or ws.out.shape[0] != model.ny or ws.no_failures.shape[0] != len(model.line_names):
+    if ws is None or ws.out.shape[0] != model.ny or ws.no_failures.shape[0] != len(model.line_names) \
+            or ws.implicit.shape[1] != model.n_implicit:
         ws = Workspace(model)
         _WS[id(model)] = ws
     return ws
@@ -80,7 +86,12 @@ def advance(model: Model, state: State, exc0: Excitation | np.ndarray, exc1: Exc
     if duration <= 0.0:
         return 0
     n = substep_count(duration, h_max)
-    K.rk4_advance(model.k, workspace(model).data(state.failed), state.y, n, duration / n, _exc(exc0), _exc(exc1))
+    ws = workspace(model)
+    if model.has_implicit:
+        rk4_advance_split(model.k, model.k_stage, model.implicit_c, model.implicit_map, ws.data(state.failed),
+                          state.y, n, duration / n, _exc(exc0), _exc(exc1), ws.implicit)
+    else:
+        K.rk4_advance(model.k, ws.data(state.failed), state.y, n, duration / n, _exc(exc0), _exc(exc1))
     state.t += duration
     return n
 

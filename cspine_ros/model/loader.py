@@ -31,6 +31,11 @@ def _ref(rd: Reader, s: Any, where: str, points: dict[str, tuple[int, np.ndarray
     return s
 
 
+#: How a joint's rotational damping is integrated (key ``rotational_damping_integration``): inside the RK4
+#: stages (explicit, the default) or after each step, backward Euler (:mod:`cspine_ros.model.implicit_damping`).
+DAMPING_INTEGRATION = ("explicit", "implicit")
+
+
 def load_model(path: str | Path, check_dt: bool = True) -> Model:
     """Load, validate and compile a model file.
 
@@ -234,7 +239,7 @@ def compile_model(tree: Any, file: str = "<memory>", check_dt: bool = True) -> M
         line_f.append(row)
         line_fmax.append(0.0)
 
-    joint_names, joint_i, joint_f = [], [], []
+    joint_names, joint_i, joint_f, joint_implicit = [], [], [], []
     for k, e in enumerate(elems.get("joints") or []):
         where = f"elements.joints[{k}]"
         jname = rd.node(e, "name", where, str)
@@ -258,6 +263,10 @@ def compile_model(tree: Any, file: str = "<memory>", check_dt: bool = True) -> M
         row[K.J_CT:K.J_CT + 3] = q(e, "translational_damping", where, "damping", shape=(3,), lo=0.0)
         row[K.J_KR:K.J_KR + 3] = q(e, "rotational_stiffness", where, "rot_stiffness", shape=(3,), lo=0.0)
         row[K.J_CR:K.J_CR + 3] = q(e, "rotational_damping", where, "rot_damping", shape=(3,), lo=0.0)
+        how = e.get("rotational_damping_integration", "explicit")
+        if how not in DAMPING_INTEGRATION:
+            raise rd.fail(f"{where}.rotational_damping_integration", f"{how!r}; allowed: {list(DAMPING_INTEGRATION)}")
+        joint_implicit.append(how == "implicit")
         kneg = q(e, "rotational_stiffness_negative", where, "rot_stiffness", shape=(3,), lo=0.0, required=False)
         row[K.J_KRN:K.J_KRN + 3] = row[K.J_KR:K.J_KR + 3] if kneg is None else kneg
         for side, (ja, jb, jm, jo) in (("positive", (K.J_EAP, K.J_EBP, K.J_EMP, K.J_EOP)),
@@ -363,6 +372,7 @@ def compile_model(tree: Any, file: str = "<memory>", check_dt: bool = True) -> M
         joint_names=tuple(joint_names),
         joint_i=np.array(joint_i, dtype=np.int64).reshape(-1, 2),
         joint_f=np.array(joint_f, dtype=float).reshape(-1, K.N_JOINT_F),
+        joint_implicit=np.array(joint_implicit, dtype=np.bool_),
         contact_names=tuple(contact_names),
         contact_i=np.array(contact_i, dtype=np.int64).reshape(-1, 3),
         contact_f=np.array(contact_f, dtype=float).reshape(-1, K.N_CONTACT_F),

@@ -55,12 +55,60 @@ class Model:
     activation: ActivationScheme = field(default_factory=ActivationScheme)  #: reflex scheme (none by default)
     sources: dict[str, str] = field(default_factory=dict)  #: key path -> source text
     meta: dict[str, Any] = field(default_factory=dict)  #: free-form model metadata (sections, ...)
+    #: (nj,) bool: joints whose rotational damping is integrated implicitly (empty: none);
+    #: :mod:`cspine_ros.model.implicit_damping`
+    joint_implicit: np.ndarray = field(default_factory=lambda: np.zeros(0, np.bool_))
     k: K.KModel = field(init=False, repr=False, compare=False)  #: the arrays as the kernels take them
+    #: the arrays the RK4 stages take: ``k`` without the implicit joints' rotational damping (``k`` itself
+    #: when no joint is implicit)
+    k_stage: K.KModel = field(init=False, repr=False, compare=False)
+    #: (nj, 3) the implicit rotational damping [N m s/rad] per joint axis (0: explicit)
+    implicit_c: np.ndarray = field(init=False, repr=False, compare=False)
+    #: (nb,) each body's block in the implicit damping solve (-1: no implicit joint touches it)
+    implicit_map: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "k", K.KModel(self.mass, self.inertia, self.inv_inertia, self.line_i, self.line_f,
-                                                 self.joint_i, self.joint_f, self.contact_i, self.contact_f,
-                                                 self.via_i, self.via_f))
+        args = (self.mass, self.inertia, self.inv_inertia, self.line_i, self.line_f, self.joint_i, self.joint_f,
+                self.contact_i, self.contact_f, self.via_i, self.via_f)
+        object.__setattr__(self, "k", K.KModel(*args))
+        nj = self.joint_i.shape[0]
+        imp = np.zeros(nj, np.bool_)
+        if self.joint_implicit.size:
+            imp[:] = self.joint_implicit
+        cimp = np.zeros((nj, 3))
+        cimp[imp] = self.joint_f[imp, K.J_CR:K.J_CR + 3]
+        imap = np.full(self.mass.shape[0], -1, np.int64)
+        if imp.any():
+            jf = self.joint_f.copy()
+            jf[imp, K.J_CR:K.J_CR + 3] = 0.0
+            jf.setflags(write=False)
+            stage = K.KModel(*args[:6], jf, *args[7:])
+            touched = sorted({int(b) for b in self.joint_i[imp].ravel() if b >= 0})
+            imap[touched] = np.arange(len(touched))
+        else:
+            stage = self.k
+        for a in (cimp, imap):
+            a.setflags(write=False)
+        object.__setattr__(self, "k_stage", stage)
+        object.__setattr__(self, "implicit_c", cimp)
+        object.__setattr__(self, "implicit_map", imap)
+
+    @property
+    def has_implicit(self) -> bool:
+        """Whether any joint's rotational damping is integrated implicitly."""
+        return bool((self.implicit_map >= 0).any())
+
+    @property
+    def n_implicit(self) -> int:
+        """Unknowns of the implicit damping solve (3 per body an implicit joint touches)."""
+        return 3 * int((self.implicit_map >= 0).sum())
+
+    def stage_model(self) -> Model:
+        """The model the RK4 stages integrate: without the implicit joints' rotational damping and with no
+        joint implicit (for the stability analysis of the explicit part)."""
+        if not self.has_implicit:
+            return self
+        return self.replace(joint_f=np.asarray(self.k_stage.joint_f), joint_implicit=np.zeros(0, np.bool_))
 
     @property
     def nb(self) -> int:

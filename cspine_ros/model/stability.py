@@ -110,7 +110,10 @@ def _limits_engaged(model: Model) -> Model:
 
 
 def stability_report(model: Model, state: State | None = None) -> StabilityReport:
+    """RK4 stability of what the RK4 stages integrate: the whole derivative, or without the rotational
+    damping of implicit joints (:meth:`Model.stage_model`; backward Euler is stable for any step)."""
     st = state or neutral_state(model)
+    model = model.stage_model()
     e1 = np.linalg.eigvals(jacobian(model, st))
     e2 = np.linalg.eigvals(jacobian(_limits_engaged(model), st)) if len(model.joint_names) else e1
     h1, h2 = max_stable_dt(e1), max_stable_dt(e2)
@@ -131,6 +134,8 @@ def stability_report(model: Model, state: State | None = None) -> StabilityRepor
 def trajectory_stable_dt(model: Model, states: list[State], excitations: list[Excitation]) -> np.ndarray:
     """RK4-stable step [s] linearised at each (state, excitation) of a trajectory. The linearisation
     at equilibrium misses stiffening along a crash (stretched exponential muscles, engaged stops),
-    so the recommended dt is checked against this along real runs (test/seed)."""
+    so the recommended dt is checked against this along real runs (test/seed). Implicit joint damping is
+    left out, as in :func:`stability_report`."""
+    model = model.stage_model()
     return np.array([max_stable_dt(np.linalg.eigvals(jacobian(model, s, e)))
                      for s, e in zip(states, excitations, strict=True)])
