@@ -5,7 +5,7 @@ from cspine_ros.model.state import neutral_state
 from cspine_ros.model import integrate as I, kernels as K
 mi = load_model('/tmp/ts/imp100.yaml', check_dt=False)
 me = load_model('/tmp/ts/exp100.yaml', check_dt=False)
-amp = float(sys.argv[1]) if len(sys.argv) > 1 else 15
+amp = 15
 def exc(t):
     e = np.zeros(K.EXC_SIZE); g = 9.80665
     p = amp*g*np.sin(np.pi*(t-0.01)/0.1)**2 if 0.01 < t < 0.11 else 0.0
@@ -17,9 +17,12 @@ def run(m, dt):
     for k in range(1, len(ts)):
         s = I.advance_to(m, s, ts[k], exc, dt=dt); out.append(s.y.copy())
     return np.array(out), int(s.failed.sum())
-t0 = time.perf_counter(); truth, nf = run(me, 5e-6); print("explicit 5 us failures", nf, f"{time.perf_counter()-t0:.1f}s")
-for lab, m, dt in (("explicit", me, 10e-6), ("explicit", me, 20e-6), ("split", mi, 12.5e-6), ("split", mi, 25e-6), ("split", mi, 50e-6), ("split", mi, 100e-6)):
-    y, nf = run(m, dt)
-    pe = np.max(np.abs(y[:, 0:3]-truth[:, 0:3]))*1e3
-    allw = max(np.max(np.abs(y[:, o+10:o+13]-truth[:, o+10:o+13])) for o in range(0, m.ny, 13))
-    print(f"{lab:8s} {dt*1e6:5.1f} us: failures {nf}, head pos err {pe:.5f} mm, max body w err {allw:.4g} rad/s")
+truth, nf = run(me, 5e-6); print("explicit 5 us failures", nf)
+for scheme in ("w", "split"):
+    I.IMPLICIT_SCHEME = scheme
+    for dt in (25e-6, 50e-6, 62.5e-6, 100e-6):
+        y, nf = run(mi, dt)
+        if not np.all(np.isfinite(y)): print(scheme, dt, "diverged"); continue
+        pe = np.max(np.abs(y[:, 0:3]-truth[:, 0:3]))*1e3
+        allw = max(np.max(np.abs(y[:, o+10:o+13]-truth[:, o+10:o+13])) for o in range(0, mi.ny, 13))
+        print(f"{scheme:6s} {dt*1e6:5.1f} us: failures {nf}, head pos err {pe:.5f} mm, max body w err {allw:.4g} rad/s")

@@ -195,3 +195,186 @@ def rk4_advance_split(m, ms, cimp, imap, d, y, n_steps, h, exc0, exc1, A):  # pr
         damping_update(m, cimp, imap, d, y, h, A)
     nfail += K.update_failures(m, d, y)
     return nfail
+
+
+@njit(**K.HOT)
+def _assemble_factor(m, cimp, imap, C, gh, A):  # pragma: no cover - compiled
+    """W = J + gh K (frames in C) into A[:N] and its Cholesky factor in place (lower triangle)."""
+    nb = m.mass.shape[0]
+    N = A.shape[1]
+    inertia = m.inertia
+    for r in range(N):
+        for c in range(N):
+            A[r, c] = 0.0
+    for i in range(nb):
+        bi = imap[i]
+        if bi < 0:
+            continue
+        for r in range(3):
+            for c in range(3):
+                s = 0.0
+                for p in range(3):
+                    for q in range(3):
+                        s += C[i, 3 * r + p] * inertia[i, p, q] * C[i, 3 * c + q]
+                A[3 * bi + r, 3 * bi + c] = s
+    joint_i = m.joint_i
+    for j in range(joint_i.shape[0]):
+        c0, c1, c2 = cimp[j, 0], cimp[j, 1], cimp[j, 2]
+        if c0 == 0.0 and c1 == 0.0 and c2 == 0.0:
+            continue
+        a = joint_i[j, 0]
+        b = joint_i[j, 1]
+        ib = imap[b]
+        ia = imap[a] if a >= 0 else -1
+        for r in range(3):
+            for s in range(3):
+                if a >= 0:
+                    D = (C[a, 3 * r] * c0 * C[a, 3 * s] + C[a, 3 * r + 1] * c1 * C[a, 3 * s + 1]
+                         + C[a, 3 * r + 2] * c2 * C[a, 3 * s + 2])
+                else:
+                    D = (c0 if r == 0 else (c1 if r == 1 else c2)) if r == s else 0.0
+                hD = gh * D
+                A[3 * ib + r, 3 * ib + s] += hD
+                if ia >= 0:
+                    A[3 * ia + r, 3 * ia + s] += hD
+                    A[3 * ia + r, 3 * ib + s] -= hD
+                    A[3 * ib + r, 3 * ia + s] -= hD
+    for k in range(N):
+        s = A[k, k]
+        for p in range(k):
+            s -= A[k, p] * A[k, p]
+        s = math.sqrt(s)
+        A[k, k] = s
+        for i in range(k + 1, N):
+            t = A[i, k]
+            for p in range(k):
+                t -= A[i, p] * A[k, p]
+            A[i, k] = t / s
+
+
+@njit(**K.HOT)
+def _w_correct(m, cimp, imap, C0, C, dy, gh, A):  # pragma: no cover - compiled
+    """Stage correction of the linearly implicit (W-) scheme: dy (a stage derivative without the implicit
+    damping) gets a = a_E + W^-1 (tau_D - gh K a_E) in its angular accelerations, a_E = R w'_E in B,
+    tau_D = -K_s Omega the implicit damping at this stage (frames C), K and W from the step start (C0)."""
+    nb = m.mass.shape[0]
+    N = A.shape[1]
+    rhs = A[N]
+    for k in range(N):
+        rhs[k] = 0.0
+    joint_i = m.joint_i
+    for j in range(joint_i.shape[0]):
+        c0, c1, c2 = cimp[j, 0], cimp[j, 1], cimp[j, 2]
+        if c0 == 0.0 and c1 == 0.0 and c2 == 0.0:
+            continue
+        a = joint_i[j, 0]
+        b = joint_i[j, 1]
+        ob = b * K.BODY_STRIDE
+        # a_E of b and a in B
+        bx = C[b, 0] * dy[ob + 10] + C[b, 1] * dy[ob + 11] + C[b, 2] * dy[ob + 12]
+        by_ = C[b, 3] * dy[ob + 10] + C[b, 4] * dy[ob + 11] + C[b, 5] * dy[ob + 12]
+        bz = C[b, 6] * dy[ob + 10] + C[b, 7] * dy[ob + 11] + C[b, 8] * dy[ob + 12]
+        Wx, Wy, Wz = C[b, 9], C[b, 10], C[b, 11]
+        if a >= 0:
+            oa = a * K.BODY_STRIDE
+            ax_ = C[a, 0] * dy[oa + 10] + C[a, 1] * dy[oa + 11] + C[a, 2] * dy[oa + 12]
+            ay_ = C[a, 3] * dy[oa + 10] + C[a, 4] * dy[oa + 11] + C[a, 5] * dy[oa + 12]
+            az_ = C[a, 6] * dy[oa + 10] + C[a, 7] * dy[oa + 11] + C[a, 8] * dy[oa + 12]
+            Wx, Wy, Wz = Wx - C[a, 9], Wy - C[a, 10], Wz - C[a, 11]
+            bx, by_, bz = bx - ax_, by_ - ay_, bz - az_
+            # damping at this stage: axes of frame a (stage frames)
+            rx = C[a, 0] * Wx + C[a, 3] * Wy + C[a, 6] * Wz
+            ry = C[a, 1] * Wx + C[a, 4] * Wy + C[a, 7] * Wz
+            rz = C[a, 2] * Wx + C[a, 5] * Wy + C[a, 8] * Wz
+            m0, m1, m2 = -c0 * rx, -c1 * ry, -c2 * rz
+            Mx = C[a, 0] * m0 + C[a, 1] * m1 + C[a, 2] * m2
+            My = C[a, 3] * m0 + C[a, 4] * m1 + C[a, 5] * m2
+            Mz = C[a, 6] * m0 + C[a, 7] * m1 + C[a, 8] * m2
+            # - gh K a_E with the step-start frames
+            ex = C0[a, 0] * bx + C0[a, 3] * by_ + C0[a, 6] * bz
+            ey = C0[a, 1] * bx + C0[a, 4] * by_ + C0[a, 7] * bz
+            ez = C0[a, 2] * bx + C0[a, 5] * by_ + C0[a, 8] * bz
+            n0, n1, n2 = -gh * c0 * ex, -gh * c1 * ey, -gh * c2 * ez
+            Mx += C0[a, 0] * n0 + C0[a, 1] * n1 + C0[a, 2] * n2
+            My += C0[a, 3] * n0 + C0[a, 4] * n1 + C0[a, 5] * n2
+            Mz += C0[a, 6] * n0 + C0[a, 7] * n1 + C0[a, 8] * n2
+        else:
+            Mx = -c0 * Wx - gh * c0 * bx
+            My = -c1 * Wy - gh * c1 * by_
+            Mz = -c2 * Wz - gh * c2 * bz
+        ib = imap[b]
+        rhs[3 * ib] += Mx
+        rhs[3 * ib + 1] += My
+        rhs[3 * ib + 2] += Mz
+        if a >= 0:
+            ia = imap[a]
+            rhs[3 * ia] -= Mx
+            rhs[3 * ia + 1] -= My
+            rhs[3 * ia + 2] -= Mz
+    for i in range(N):
+        t = rhs[i]
+        for p in range(i):
+            t -= A[i, p] * rhs[p]
+        rhs[i] = t / A[i, i]
+    for i in range(N - 1, -1, -1):
+        t = rhs[i]
+        for p in range(i + 1, N):
+            t -= A[p, i] * rhs[p]
+        rhs[i] = t / A[i, i]
+    for i in range(nb):
+        bi = imap[i]
+        if bi < 0:
+            continue
+        o = i * K.BODY_STRIDE
+        x0, x1, x2 = rhs[3 * bi], rhs[3 * bi + 1], rhs[3 * bi + 2]
+        dy[o + 10] += C[i, 0] * x0 + C[i, 3] * x1 + C[i, 6] * x2
+        dy[o + 11] += C[i, 1] * x0 + C[i, 4] * x1 + C[i, 7] * x2
+        dy[o + 12] += C[i, 2] * x0 + C[i, 5] * x1 + C[i, 8] * x2
+
+
+W_GAMMA = 0.5  #: W = J + gamma h K: stiff damped modes go to h lambda -> -1/gamma, inside RK4's region
+
+
+@njit(**K.HOT)
+def rk4_advance_w(m, ms, cimp, imap, d, y, n_steps, h, exc0, exc1, A, C0):  # pragma: no cover - compiled
+    """RK4 with the implicit joints' damping linearly implicit in every stage (a W-method: W = J + γ h K,
+    factored once per step): each stage derivative is the stage arrays' plus the damping, as
+    a = a_E + W⁻¹(τ_D − γ h K a_E)."""
+    n = y.shape[0]
+    nb = m.mass.shape[0]
+    sc = d.scratch
+    ex = d.ex
+    C = d.C
+    gh = W_GAMMA * h
+    nfail = 0
+    for s in range(n_steps):
+        a0 = s / n_steps
+        am = (s + 0.5) / n_steps
+        a1 = (s + 1.0) / n_steps
+        K.body_frames(y, nb, C0)
+        _assemble_factor(m, cimp, imap, C0, gh, A)
+        for k in range(K.EXC_SIZE):
+            ex[k] = exc0[k] + a0 * (exc1[k] - exc0[k])
+        nfail += K.derivative_c(ms, d, y, ex, sc[0], True)
+        _w_correct(m, cimp, imap, C0, C, sc[0], gh, A)
+        for k in range(K.EXC_SIZE):
+            ex[k] = exc0[k] + am * (exc1[k] - exc0[k])
+        for k in range(n):
+            sc[4, k] = y[k] + 0.5 * h * sc[0, k]
+        K.derivative_c(ms, d, sc[4], ex, sc[1], False)
+        _w_correct(m, cimp, imap, C0, C, sc[1], gh, A)
+        for k in range(n):
+            sc[4, k] = y[k] + 0.5 * h * sc[1, k]
+        K.derivative_c(ms, d, sc[4], ex, sc[2], False)
+        _w_correct(m, cimp, imap, C0, C, sc[2], gh, A)
+        for k in range(K.EXC_SIZE):
+            ex[k] = exc0[k] + a1 * (exc1[k] - exc0[k])
+        for k in range(n):
+            sc[4, k] = y[k] + h * sc[2, k]
+        K.derivative_c(ms, d, sc[4], ex, sc[3], False)
+        _w_correct(m, cimp, imap, C0, C, sc[3], gh, A)
+        for k in range(n):
+            y[k] += h / 6.0 * (sc[0, k] + 2.0 * sc[1, k] + 2.0 * sc[2, k] + sc[3, k])
+        K.normalize_quats(y, nb)
+    nfail += K.update_failures(m, d, y)
+    return nfail

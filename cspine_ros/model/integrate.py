@@ -15,7 +15,9 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from cspine_ros.model import kernels as K
-from cspine_ros.model.implicit_damping import rk4_advance_split
+from cspine_ros.model.implicit_damping import rk4_advance_split, rk4_advance_w
+
+IMPLICIT_SCHEME = "w"  #: WIP switch: "w" (linearly implicit stages) or "split" (Lie splitting)
 from cspine_ros.model.model import Model
 from cspine_ros.model.state import Excitation, State
 
@@ -31,7 +33,8 @@ class Workspace:
         self.out = np.zeros(model.ny)
         self.no_failures = np.zeros(len(model.line_names), np.bool_)
         n = model.n_implicit
-        self.implicit = np.zeros((n + 1, n))  #: the implicit damping solve: matrix rows, then the right side
+        self.implicit = np.zeros((n + 1, n))
+        self.C0 = np.zeros((model.nb, K.N_FRAME))  #: the implicit damping solve: matrix rows, then the right side
 
     def data(self, failed: np.ndarray | None = None) -> K.KData:
         """The kernels' mutable data with this ligament-failure history (default: none failed; the
@@ -87,7 +90,10 @@ def advance(model: Model, state: State, exc0: Excitation | np.ndarray, exc1: Exc
         return 0
     n = substep_count(duration, h_max)
     ws = workspace(model)
-    if model.has_implicit:
+    if model.has_implicit and IMPLICIT_SCHEME == "w":
+        rk4_advance_w(model.k, model.k_stage, model.implicit_c, model.implicit_map, ws.data(state.failed),
+                      state.y, n, duration / n, _exc(exc0), _exc(exc1), ws.implicit, ws.C0)
+    elif model.has_implicit:
         rk4_advance_split(model.k, model.k_stage, model.implicit_c, model.implicit_map, ws.data(state.failed),
                           state.y, n, duration / n, _exc(exc0), _exc(exc1), ws.implicit)
     else:
