@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 from cspine_ros.criteria.presets import ChannelSettings, channel_settings
 from cspine_ros.criteria.streaming import HeadNeckCriteriaStream, StreamFilters, push_sample
 from cspine_ros.model import kernels as K
+from cspine_ros.model.implicit_damping import GAMMA, add_damping_acceleration, factor_w, stage_correct
 from cspine_ros.model.integrate import substep_count, workspace
 from cspine_ros.model.model import Model
 from cspine_ros.model.state import State
@@ -130,42 +131,70 @@ def channel_values(m, d, y, ex, gx, gy, gz, dy, acc, hb, um, ub, ul, uf, j211, t
 
 
 @njit(cache=True)
-def advance_with_channels(m, d, y, n_steps, h, exc0, exc1, g0, g1, dy, acc, hb, um, ub, ul, uf, j211, tb, tl,
-                          chan):  # pragma: no cover - compiled
+def advance_with_channels(m, ms, imp, d, y, n_steps, h, exc0, exc1, g0, g1, dy, acc, hb, um, ub, ul, uf, j211, tb,
+                          tl, chan, A, C0):  # pragma: no cover - compiled
     """:func:`cspine_ros.model.kernels.rk4_advance` (the same loop and arithmetic: the state it leaves is
     identical), plus the channels at the end of every substep j = 1..n_steps into chan[j]. An interior end
     takes its state derivative from the next substep's first stage (the same state and excitation; the
     ligament-failure check made there included); the last row is evaluated after the failure update, at
-    ``exc1`` and ``g1`` themselves, as the sample's outputs are. Gravity is interpolated linearly from g0."""
+    ``exc1`` and ``g1`` themselves, as the sample's outputs are. Gravity is interpolated linearly from g0.
+
+    With implicit joint damping (``A`` has columns; ``ms``, ``imp``: the model's stage arrays and
+    :data:`~cspine_ros.model.kernels.KImplicit`) the loop is
+    :func:`cspine_ros.model.implicit_damping.rk4_advance_implicit`'s, and an interior end takes the full
+    derivative: the first stage's stage-array derivative plus the implicit damping's angular acceleration
+    (not the W-corrected stage value)."""
     n = y.shape[0]
     nb = m.mass.shape[0]
     sc = d.scratch
     ex = d.ex
+    C = d.C
+    implicit = A.shape[1] > 0
+    gh = GAMMA * h
     nfail = 0
     for s in range(n_steps):
         a0 = s / n_steps
         am = (s + 0.5) / n_steps
         a1 = (s + 1.0) / n_steps
+        if implicit:
+            K.body_frames(y, nb, C0)
+            factor_w(m, imp.c, imp.map, imp.first, C0, gh, A)
         for k in range(K.EXC_SIZE):
             ex[k] = exc0[k] + a0 * (exc1[k] - exc0[k])
         # k1 is evaluated at the state the previous step ended in: check failures there
-        nfail += K.derivative_c(m, d, y, ex, sc[0], True)
+        nfail += K.derivative_c(ms, d, y, ex, sc[0], True)
         if s > 0:  # the channels at the end of the previous substep (time a0): y, ex and k1 are its
-            channel_values(m, d, y, ex, g0[0] + a0 * (g1[0] - g0[0]), g0[1] + a0 * (g1[1] - g0[1]),
-                           g0[2] + a0 * (g1[2] - g0[2]), sc[0], acc, hb, um, ub, ul, uf, j211, tb, tl, chan[s], True)
+            ga = g0[0] + a0 * (g1[0] - g0[0])
+            gb = g0[1] + a0 * (g1[1] - g0[1])
+            gc = g0[2] + a0 * (g1[2] - g0[2])
+            if implicit:
+                for k in range(n):
+                    dy[k] = sc[0, k]
+                add_damping_acceleration(m, imp.c, C, dy)
+                channel_values(m, d, y, ex, ga, gb, gc, dy, acc, hb, um, ub, ul, uf, j211, tb, tl, chan[s], True)
+            else:
+                channel_values(m, d, y, ex, ga, gb, gc, sc[0], acc, hb, um, ub, ul, uf, j211, tb, tl, chan[s], True)
+        if implicit:
+            stage_correct(m, imp.c, imp.map, imp.first, C0, C, sc[0], gh, A)
         for k in range(K.EXC_SIZE):
             ex[k] = exc0[k] + am * (exc1[k] - exc0[k])
         for k in range(n):
             sc[4, k] = y[k] + 0.5 * h * sc[0, k]
-        K.derivative_c(m, d, sc[4], ex, sc[1], False)
+        K.derivative_c(ms, d, sc[4], ex, sc[1], False)
+        if implicit:
+            stage_correct(m, imp.c, imp.map, imp.first, C0, C, sc[1], gh, A)
         for k in range(n):
             sc[4, k] = y[k] + 0.5 * h * sc[1, k]
-        K.derivative_c(m, d, sc[4], ex, sc[2], False)
+        K.derivative_c(ms, d, sc[4], ex, sc[2], False)
+        if implicit:
+            stage_correct(m, imp.c, imp.map, imp.first, C0, C, sc[2], gh, A)
         for k in range(K.EXC_SIZE):
             ex[k] = exc0[k] + a1 * (exc1[k] - exc0[k])
         for k in range(n):
             sc[4, k] = y[k] + h * sc[2, k]
-        K.derivative_c(m, d, sc[4], ex, sc[3], False)
+        K.derivative_c(ms, d, sc[4], ex, sc[3], False)
+        if implicit:
+            stage_correct(m, imp.c, imp.map, imp.first, C0, C, sc[3], gh, A)
         for k in range(n):
             y[k] += h / 6.0 * (sc[0, k] + 2.0 * sc[1, k] + 2.0 * sc[2, k] + sc[3, k])
         K.normalize_quats(y, nb)
@@ -302,9 +331,10 @@ class CriteriaChannels:
         n = substep_count(duration, self.dt)
         self._ensure(n, 0)
         m = self.model
-        advance_with_channels(m.k, self._ws.data(state.failed), state.y, n, duration / n, exc0, exc1, self._g,
-                              g_end, self._dy, self._acc, self.head, self.um, self.ub, self.ul, self.uf, self.j211,
-                              self.tb, self.tl, self._chan)
+        ws = self._ws
+        advance_with_channels(m.k, m.k_stage, m.k_implicit, ws.data(state.failed), state.y, n, duration / n, exc0,
+                              exc1, self._g, g_end, self._dy, self._acc, self.head, self.um, self.ub, self.ul, self.uf,
+                              self.j211, self.tb, self.tl, self._chan, ws.implicit, ws.C0)
         state.t += duration
         self._n = n
         return n

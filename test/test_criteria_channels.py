@@ -79,16 +79,18 @@ def test_channel_advance_leaves_the_state_exactly_as_rk4_advance(initial):
             h = 5e-4 / n
             na = K.rk4_advance(m.k, ws.data(fa), ya, n, h, e0, e1)
             chan = np.zeros((n + 1, len(CHANNEL_NAMES)))
-            nb_ = advance_with_channels(m.k, ws.data(fb), yb, n, h, e0, e1, np.array([0, 0, -G0]),
-                                        np.array([0, 0, -G0]), np.zeros(m.ny), np.zeros(6), ch.head, ch.um, ch.ub,
-                                        ch.ul, ch.uf, ch.j211, ch.tb, ch.tl, chan)
+            nb_ = advance_with_channels(m.k, m.k_stage, m.k_implicit, ws.data(fb), yb, n, h, e0, e1,
+                                        np.array([0, 0, -G0]), np.array([0, 0, -G0]), np.zeros(m.ny), np.zeros(6),
+                                        ch.head, ch.um, ch.ub, ch.ul, ch.uf, ch.j211, ch.tb, ch.tl, chan, ws.implicit,
+                                        ws.C0)
             assert np.array_equal(ya.view(np.uint64), yb.view(np.uint64)), n
             assert na == nb_ and np.array_equal(fa, fb)
             assert np.isfinite(chan[1:]).all()
             # row j is the end of substep j: the T1 channel there is the excitation plus gravity at j/n
             g0, g1 = np.array([0.5, -0.2, -G0]), np.array([-0.3, 0.4, -G0])
-            advance_with_channels(m.k, ws.data(state.failed.copy()), y0.copy(), n, h, e0, e1, g0, g1, np.zeros(m.ny),
-                                  np.zeros(6), ch.head, ch.um, ch.ub, ch.ul, ch.uf, ch.j211, ch.tb, ch.tl, chan)
+            advance_with_channels(m.k, m.k_stage, m.k_implicit, ws.data(state.failed.copy()), y0.copy(), n, h, e0, e1,
+                                  g0, g1, np.zeros(m.ny), np.zeros(6), ch.head, ch.um, ch.ub, ch.ul, ch.uf, ch.j211,
+                                  ch.tb, ch.tl, chan, ws.implicit, ws.C0)
             frac = np.arange(1, n + 1) / n
             expected = e0[0] + frac * (e1[0] - e0[0]) + g0[0] + frac * (g1[0] - g0[0])
             np.testing.assert_allclose(chan[1:, 10], expected, rtol=0, atol=1e-12)

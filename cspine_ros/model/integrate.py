@@ -1,8 +1,8 @@
 """Solvers: the compiled fixed-step RK4 (real time) and a scipy ``solve_ivp`` reference.
 
 Both integrate the one derivative in :func:`cspine_ros.model.kernels.derivative`; for a model with
-implicit joints the fixed-step solver splits their rotational damping off the RK4 stages
-(:mod:`cspine_ros.model.implicit_damping`), the reference integrates the whole derivative.
+implicit joints the fixed-step solver takes their rotational damping linearly implicit in each RK4 stage
+(:mod:`cspine_ros.model.implicit_damping`); the reference integrates the derivative as it is.
 """
 
 from __future__ import annotations
@@ -15,9 +15,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from cspine_ros.model import kernels as K
-from cspine_ros.model.implicit_damping import rk4_advance_split, rk4_advance_w
-
-IMPLICIT_SCHEME = "w"  #: WIP switch: "w" (linearly implicit stages) or "split" (Lie splitting)
+from cspine_ros.model.implicit_damping import rk4_advance_implicit
 from cspine_ros.model.model import Model
 from cspine_ros.model.state import Excitation, State
 
@@ -33,8 +31,8 @@ class Workspace:
         self.out = np.zeros(model.ny)
         self.no_failures = np.zeros(len(model.line_names), np.bool_)
         n = model.n_implicit
-        self.implicit = np.zeros((n + 1, n))
-        self.C0 = np.zeros((model.nb, K.N_FRAME))  #: the implicit damping solve: matrix rows, then the right side
+        self.implicit = np.zeros((n + 1, n))  #: the implicit damping solve: W's factor, then the right side
+        self.C0 = np.zeros((model.nb, K.N_FRAME))  #: the frames where the step starts (W's)
 
     def data(self, failed: np.ndarray | None = None) -> K.KData:
         """The kernels' mutable data with this ligament-failure history (default: none failed; the
@@ -90,12 +88,9 @@ def advance(model: Model, state: State, exc0: Excitation | np.ndarray, exc1: Exc
         return 0
     n = substep_count(duration, h_max)
     ws = workspace(model)
-    if model.has_implicit and IMPLICIT_SCHEME == "w":
-        rk4_advance_w(model.k, model.k_stage, model.implicit_c, model.implicit_map, ws.data(state.failed),
-                      state.y, n, duration / n, _exc(exc0), _exc(exc1), ws.implicit, ws.C0)
-    elif model.has_implicit:
-        rk4_advance_split(model.k, model.k_stage, model.implicit_c, model.implicit_map, ws.data(state.failed),
-                          state.y, n, duration / n, _exc(exc0), _exc(exc1), ws.implicit)
+    if model.has_implicit:
+        rk4_advance_implicit(model.k, model.k_stage, model.k_implicit, ws.data(state.failed), state.y, n, duration / n,
+                             _exc(exc0), _exc(exc1), ws.implicit, ws.C0)
     else:
         K.rk4_advance(model.k, ws.data(state.failed), state.y, n, duration / n, _exc(exc0), _exc(exc1))
     state.t += duration

@@ -95,6 +95,10 @@ KModel = namedtuple("KModel", ["mass", "inertia", "inv_inertia", "line_i", "line
 #: Mutable per-run data: ``failed`` (ne,) ligament failure history; scratch ``work`` (nb,6) body loads,
 #: ``C`` (nb,N_FRAME) frame cache, ``scratch`` (5, ny) RK4 stages, ``ex`` (EXC_SIZE,) stage excitation.
 KData = namedtuple("KData", ["failed", "work", "C", "scratch", "ex"])
+#: Implicit joint damping (:mod:`cspine_ros.model.implicit_damping`): ``c`` (nj,3) rotational damping
+#: [N m s/rad] integrated implicitly (0: in the explicit stages), ``map`` (nb,) each body's block in the
+#: solve (-1: not touched), ``first`` (N,) first structural non-zero column of each row of W (its envelope).
+KImplicit = namedtuple("KImplicit", ["c", "map", "first"])
 
 
 @njit(**INLINE)

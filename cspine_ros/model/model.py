@@ -62,10 +62,8 @@ class Model:
     #: the arrays the RK4 stages take: ``k`` without the implicit joints' rotational damping (``k`` itself
     #: when no joint is implicit)
     k_stage: K.KModel = field(init=False, repr=False, compare=False)
-    #: (nj, 3) the implicit rotational damping [N m s/rad] per joint axis (0: explicit)
-    implicit_c: np.ndarray = field(init=False, repr=False, compare=False)
-    #: (nb,) each body's block in the implicit damping solve (-1: no implicit joint touches it)
-    implicit_map: np.ndarray = field(init=False, repr=False, compare=False)
+    #: the implicit joint damping as the kernels take it (:data:`cspine_ros.model.kernels.KImplicit`)
+    k_implicit: K.KImplicit = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         args = (self.mass, self.inertia, self.inv_inertia, self.line_i, self.line_f, self.joint_i, self.joint_f,
@@ -78,6 +76,7 @@ class Model:
         cimp = np.zeros((nj, 3))
         cimp[imp] = self.joint_f[imp, K.J_CR:K.J_CR + 3]
         imap = np.full(self.mass.shape[0], -1, np.int64)
+        first = np.zeros(0, np.int64)
         if imp.any():
             jf = self.joint_f.copy()
             jf[imp, K.J_CR:K.J_CR + 3] = 0.0
@@ -85,23 +84,29 @@ class Model:
             stage = K.KModel(*args[:6], jf, *args[7:])
             touched = sorted({int(b) for b in self.joint_i[imp].ravel() if b >= 0})
             imap[touched] = np.arange(len(touched))
+            low = np.arange(len(touched))  # per block: the lowest block it is coupled to (W's envelope)
+            for a, b in self.joint_i[imp]:
+                if a >= 0:
+                    ia, ib = imap[a], imap[b]
+                    low[ia] = min(low[ia], ib)
+                    low[ib] = min(low[ib], ia)
+            first = np.repeat(3 * low, 3).astype(np.int64)
         else:
             stage = self.k
-        for a in (cimp, imap):
-            a.setflags(write=False)
+        for arr in (cimp, imap, first):
+            arr.setflags(write=False)
         object.__setattr__(self, "k_stage", stage)
-        object.__setattr__(self, "implicit_c", cimp)
-        object.__setattr__(self, "implicit_map", imap)
+        object.__setattr__(self, "k_implicit", K.KImplicit(cimp, imap, first))
 
     @property
     def has_implicit(self) -> bool:
         """Whether any joint's rotational damping is integrated implicitly."""
-        return bool((self.implicit_map >= 0).any())
+        return bool((self.k_implicit.map >= 0).any())
 
     @property
     def n_implicit(self) -> int:
         """Unknowns of the implicit damping solve (3 per body an implicit joint touches)."""
-        return 3 * int((self.implicit_map >= 0).sum())
+        return 3 * int((self.k_implicit.map >= 0).sum())
 
     def stage_model(self) -> Model:
         """The model the RK4 stages integrate: without the implicit joints' rotational damping and with no

@@ -33,3 +33,8 @@ def run() -> None:
     K.update_failures(m, d, y)
     K.line_state(m, y, 0)
     K.joint_wrench(m, y, 0)
+    from cspine_ros.model.implicit_damping import rk4_advance_implicit
+
+    imp = K.KImplicit(np.ones((1, 3)), np.zeros(nb, np.int64), np.zeros(3 * nb, np.int64))
+    rk4_advance_implicit(m, m, imp, d, y, 1, 1e-4, exc, exc, np.zeros((3 * nb + 1, 3 * nb)),
+                         np.zeros((nb, K.N_FRAME)))

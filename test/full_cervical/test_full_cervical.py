@@ -223,16 +223,12 @@ def test_sagittal_pulse_keeps_lateral_motion_at_round_off(full):
     assert np.max(np.abs(y[:, [8, 10, 12]])) < 1e-7  # lateral velocity, roll and yaw rates
 
 
-LATERAL_CAPSULES = pytest.mark.xfail(strict=True, reason=(
-    "known defect (docs/full_cervical_model.md, Known limits): the 20 g rigid-T1 lateral bag drives C4-C7 "
-    "10 deg past their lateral range, the stops carry ~100 N m, and the right C4-C5 / C5-C6 facet capsules reach "
-    "1.21 / 1.32 of their failure elongation (the version before the force-length law: 0.98 / 0.95)"))
-
-
-@pytest.mark.parametrize("bag", [pytest.param("lateral", marks=LATERAL_CAPSULES), "rear_mid_16kmh"])
+@pytest.mark.parametrize("bag", ["lateral", "rear_mid_16kmh"])
 def test_shipped_bags_run_without_divergence_or_ligament_failure(full, bag):
     """The synthetic lateral and rear bags through the estimator (issue 11): finite throughout, no reset,
-    no ligament failure."""
+    no ligament failure. (The lateral bag failed two facet capsules while the disc levels' lateral and axial
+    damping was held at 40 ms for the explicit step; at the rule's 100 ms, implicit, the largest capsule
+    reaches 0.96 of its failure elongation.)"""
     from cspine_ros.bagio import read_imu_bag
     from cspine_ros.estimator import ERROR
 
