@@ -47,6 +47,8 @@ def main(argv: list[str] | None = None) -> int:
         reports["equilibrium"] = stability_report(mt, state)
     limit = min(r.stable_dt for r in reports.values())
     ok = bool(model.dt <= limit)
+    implicit = [n for n, f in zip(model.joint_names, model.joint_implicit, strict=True) if f] \
+        if model.joint_implicit.size else []
     info = {
         "file": str(a.model),
         "name": model.name,
@@ -58,6 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         "stability": {where: {"max_abs_eigenvalue": float(r.max_abs_eig), "stable_dt": float(r.stable_dt),
                               "recommended_dt": float(r.recommended_dt)} for where, r in reports.items()},
         "dt_within_limit": ok,
+        "implicit_damping_joints": implicit,
     }
     if a.json:
         print(json.dumps(info, indent=1))
@@ -67,6 +70,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{a.model}: model {model.name!r}")
     print(f"  bodies: {masses}")
     print(f"  line elements: {counts}; joints: {len(model.joint_names)}; contacts: {len(model.contact_names)}")
+    if implicit:
+        print(f"  rotational damping integrated implicitly (not in the stable step below) at {len(implicit)} joints: "
+              + ", ".join(implicit))
     for where, r in reports.items():
         print(f"  at the {where} state: {r.text()}")
     verdict = "within" if ok else "BEYOND"
