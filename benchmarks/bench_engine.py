@@ -229,14 +229,25 @@ def bench_model(m: Model, repeats: int, loop, kern) -> Result:
     n_steps = 2000
     y = y0.copy()
 
+    if m.has_implicit:  # the kernel integrate.advance runs for it: the stages linearly implicit in its damping
+        from cspine_ros.model.implicit_damping import rk4_advance_implicit
+
+        ws = integrate.Workspace(m)
+
+        def rk4(n, h):
+            rk4_advance_implicit(mk, m.k_stage, m.k_implicit, d, y, n, h, exc, exc, ws.implicit, ws.C0)
+    else:
+        def rk4(n, h):
+            kern.rk4_advance(mk, d, y, n, h, exc, exc)
+
     def many_steps():
         y[:] = y0
         failed[:] = False
-        kern.rk4_advance(mk, d, y, n_steps, dt, exc, exc)
+        rk4(n_steps, dt)
 
     def live_kernel():
         y[:] = y0
-        kern.rk4_advance(mk, d, y, LIVE_SUBSTEPS, dt, exc, exc)
+        rk4(LIVE_SUBSTEPS, dt)
 
     st_live = st.copy()
 
