@@ -64,6 +64,8 @@ class Model:
     k_stage: K.KModel = field(init=False, repr=False, compare=False)
     #: the implicit joint damping as the kernels take it (:data:`cspine_ros.model.kernels.KImplicit`)
     k_implicit: K.KImplicit = field(init=False, repr=False, compare=False)
+    #: unknowns of the implicit damping solve: 3 per body an implicit joint touches (0: none)
+    n_implicit: int = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         args = (self.mass, self.inertia, self.inv_inertia, self.line_i, self.line_f, self.joint_i, self.joint_f,
@@ -97,16 +99,12 @@ class Model:
             arr.setflags(write=False)
         object.__setattr__(self, "k_stage", stage)
         object.__setattr__(self, "k_implicit", K.KImplicit(cimp, imap, first))
+        object.__setattr__(self, "n_implicit", 3 * int((imap >= 0).sum()))
 
     @property
     def has_implicit(self) -> bool:
         """Whether any joint's rotational damping is integrated implicitly."""
-        return bool((self.k_implicit.map >= 0).any())
-
-    @property
-    def n_implicit(self) -> int:
-        """Unknowns of the implicit damping solve (3 per body an implicit joint touches)."""
-        return 3 * int((self.k_implicit.map >= 0).sum())
+        return self.n_implicit > 0
 
     def stage_model(self) -> Model:
         """The model the RK4 stages integrate: without the implicit joints' rotational damping and with no
