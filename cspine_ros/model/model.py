@@ -55,12 +55,63 @@ class Model:
     activation: ActivationScheme = field(default_factory=ActivationScheme)  #: reflex scheme (none by default)
     sources: dict[str, str] = field(default_factory=dict)  #: key path -> source text
     meta: dict[str, Any] = field(default_factory=dict)  #: free-form model metadata (sections, ...)
+    #: (nj,) bool: joints whose rotational damping is integrated implicitly (empty: none);
+    #: :mod:`cspine_ros.model.implicit_damping`
+    joint_implicit: np.ndarray = field(default_factory=lambda: np.zeros(0, np.bool_))
     k: K.KModel = field(init=False, repr=False, compare=False)  #: the arrays as the kernels take them
+    #: the arrays the RK4 stages take: ``k`` without the implicit joints' rotational damping (``k`` itself
+    #: when no joint is implicit)
+    k_stage: K.KModel = field(init=False, repr=False, compare=False)
+    #: the implicit joint damping as the kernels take it (:data:`cspine_ros.model.kernels.KImplicit`)
+    k_implicit: K.KImplicit = field(init=False, repr=False, compare=False)
+    #: unknowns of the implicit damping solve: 3 per body an implicit joint touches (0: none)
+    n_implicit: int = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "k", K.KModel(self.mass, self.inertia, self.inv_inertia, self.line_i, self.line_f,
-                                                 self.joint_i, self.joint_f, self.contact_i, self.contact_f,
-                                                 self.via_i, self.via_f))
+        args = (self.mass, self.inertia, self.inv_inertia, self.line_i, self.line_f, self.joint_i, self.joint_f,
+                self.contact_i, self.contact_f, self.via_i, self.via_f)
+        object.__setattr__(self, "k", K.KModel(*args))
+        nj = self.joint_i.shape[0]
+        imp = np.zeros(nj, np.bool_)
+        if self.joint_implicit.size:
+            imp[:] = self.joint_implicit
+        cimp = np.zeros((nj, 3))
+        cimp[imp] = self.joint_f[imp, K.J_CR:K.J_CR + 3]
+        imap = np.full(self.mass.shape[0], -1, np.int64)
+        first = np.zeros(0, np.int64)
+        if imp.any():
+            jf = self.joint_f.copy()
+            jf[imp, K.J_CR:K.J_CR + 3] = 0.0
+            jf.setflags(write=False)
+            stage = K.KModel(*args[:6], jf, *args[7:])
+            touched = sorted({int(b) for b in self.joint_i[imp].ravel() if b >= 0})
+            imap[touched] = np.arange(len(touched))
+            low = np.arange(len(touched))  # per block: the lowest block it is coupled to (W's envelope)
+            for a, b in self.joint_i[imp]:
+                if a >= 0:
+                    ia, ib = imap[a], imap[b]
+                    low[ia] = min(low[ia], ib)
+                    low[ib] = min(low[ib], ia)
+            first = np.repeat(3 * low, 3).astype(np.int64)
+        else:
+            stage = self.k
+        for arr in (cimp, imap, first):
+            arr.setflags(write=False)
+        object.__setattr__(self, "k_stage", stage)
+        object.__setattr__(self, "k_implicit", K.KImplicit(cimp, imap, first))
+        object.__setattr__(self, "n_implicit", 3 * int((imap >= 0).sum()))
+
+    @property
+    def has_implicit(self) -> bool:
+        """Whether any joint's rotational damping is integrated implicitly."""
+        return self.n_implicit > 0
+
+    def stage_model(self) -> Model:
+        """The model the RK4 stages integrate: without the implicit joints' rotational damping and with no
+        joint implicit (for the stability analysis of the explicit part)."""
+        if not self.has_implicit:
+            return self
+        return self.replace(joint_f=np.asarray(self.k_stage.joint_f), joint_implicit=np.zeros(0, np.bool_))
 
     @property
     def nb(self) -> int:
