@@ -47,6 +47,22 @@ from cspine_ros.model import kernels as K
 GAMMA = 0.5
 
 
+@njit(**K.INLINE)
+def _damping_moment(C, a, b, c0, c1, c2):  # pragma: no cover - compiled
+    """The damping moment [N m] in B that joint (a, b) exerts on b at the state whose frames are in C:
+    -D_j (Omega_b - Omega_a), with D_j = R_a diag(c) R_a^T (R_a = I on the base)."""
+    Wx, Wy, Wz = C[b, 9], C[b, 10], C[b, 11]
+    if a < 0:
+        return -c0 * Wx, -c1 * Wy, -c2 * Wz
+    Wx, Wy, Wz = Wx - C[a, 9], Wy - C[a, 10], Wz - C[a, 11]
+    rx = C[a, 0] * Wx + C[a, 3] * Wy + C[a, 6] * Wz
+    ry = C[a, 1] * Wx + C[a, 4] * Wy + C[a, 7] * Wz
+    rz = C[a, 2] * Wx + C[a, 5] * Wy + C[a, 8] * Wz
+    m0, m1, m2 = -c0 * rx, -c1 * ry, -c2 * rz
+    return (C[a, 0] * m0 + C[a, 1] * m1 + C[a, 2] * m2, C[a, 3] * m0 + C[a, 4] * m1 + C[a, 5] * m2,
+            C[a, 6] * m0 + C[a, 7] * m1 + C[a, 8] * m2)
+
+
 @njit(**K.HOT)
 def factor_w(m, cimp, imap, first, C0, gh, A):  # pragma: no cover - compiled
     """W = J + gh K at the frames C0 into A[:N], then its Cholesky factor L in place (lower triangle;
@@ -125,25 +141,17 @@ def stage_correct(m, cimp, imap, first, C0, C, dy, gh, A):  # pragma: no cover -
         a = joint_i[j, 0]
         b = joint_i[j, 1]
         ob = b * K.BODY_STRIDE
-        # relative angular acceleration a_E(b) - a_E(a) and angular velocity, in B
+        # relative angular acceleration a_E(b) - a_E(a), in B
         ex = C[b, 0] * dy[ob + 10] + C[b, 1] * dy[ob + 11] + C[b, 2] * dy[ob + 12]
         ey = C[b, 3] * dy[ob + 10] + C[b, 4] * dy[ob + 11] + C[b, 5] * dy[ob + 12]
         ez = C[b, 6] * dy[ob + 10] + C[b, 7] * dy[ob + 11] + C[b, 8] * dy[ob + 12]
-        Wx, Wy, Wz = C[b, 9], C[b, 10], C[b, 11]
+        # tau_D: the joint's damping moment at this state ...
+        Mx, My, Mz = _damping_moment(C, a, b, c0, c1, c2)
         if a >= 0:
             oa = a * K.BODY_STRIDE
             ex -= C[a, 0] * dy[oa + 10] + C[a, 1] * dy[oa + 11] + C[a, 2] * dy[oa + 12]
             ey -= C[a, 3] * dy[oa + 10] + C[a, 4] * dy[oa + 11] + C[a, 5] * dy[oa + 12]
             ez -= C[a, 6] * dy[oa + 10] + C[a, 7] * dy[oa + 11] + C[a, 8] * dy[oa + 12]
-            Wx, Wy, Wz = Wx - C[a, 9], Wy - C[a, 10], Wz - C[a, 11]
-            # tau_D: the joint's damping moment at this state (axes of frame a now) ...
-            rx = C[a, 0] * Wx + C[a, 3] * Wy + C[a, 6] * Wz
-            ry = C[a, 1] * Wx + C[a, 4] * Wy + C[a, 7] * Wz
-            rz = C[a, 2] * Wx + C[a, 5] * Wy + C[a, 8] * Wz
-            m0, m1, m2 = -c0 * rx, -c1 * ry, -c2 * rz
-            Mx = C[a, 0] * m0 + C[a, 1] * m1 + C[a, 2] * m2
-            My = C[a, 3] * m0 + C[a, 4] * m1 + C[a, 5] * m2
-            Mz = C[a, 6] * m0 + C[a, 7] * m1 + C[a, 8] * m2
             # ... minus gh K a_E, K with the step-start frames (as W)
             sx = C0[a, 0] * ex + C0[a, 3] * ey + C0[a, 6] * ez
             sy = C0[a, 1] * ex + C0[a, 4] * ey + C0[a, 7] * ez
@@ -153,9 +161,9 @@ def stage_correct(m, cimp, imap, first, C0, C, dy, gh, A):  # pragma: no cover -
             My += C0[a, 3] * n0 + C0[a, 4] * n1 + C0[a, 5] * n2
             Mz += C0[a, 6] * n0 + C0[a, 7] * n1 + C0[a, 8] * n2
         else:
-            Mx = -c0 * Wx - gh * c0 * ex
-            My = -c1 * Wy - gh * c1 * ey
-            Mz = -c2 * Wz - gh * c2 * ez
+            Mx -= gh * c0 * ex
+            My -= gh * c1 * ey
+            Mz -= gh * c2 * ez
         ib = imap[b]
         rhs[3 * ib] += Mx
         rhs[3 * ib + 1] += My
@@ -200,18 +208,7 @@ def add_damping_acceleration(m, cimp, C, dy):  # pragma: no cover - compiled
             continue
         a = joint_i[j, 0]
         b = joint_i[j, 1]
-        Wx, Wy, Wz = C[b, 9], C[b, 10], C[b, 11]
-        if a >= 0:
-            Wx, Wy, Wz = Wx - C[a, 9], Wy - C[a, 10], Wz - C[a, 11]
-            rx = C[a, 0] * Wx + C[a, 3] * Wy + C[a, 6] * Wz
-            ry = C[a, 1] * Wx + C[a, 4] * Wy + C[a, 7] * Wz
-            rz = C[a, 2] * Wx + C[a, 5] * Wy + C[a, 8] * Wz
-            m0, m1, m2 = -c0 * rx, -c1 * ry, -c2 * rz
-            Mx = C[a, 0] * m0 + C[a, 1] * m1 + C[a, 2] * m2
-            My = C[a, 3] * m0 + C[a, 4] * m1 + C[a, 5] * m2
-            Mz = C[a, 6] * m0 + C[a, 7] * m1 + C[a, 8] * m2
-        else:
-            Mx, My, Mz = -c0 * Wx, -c1 * Wy, -c2 * Wz
+        Mx, My, Mz = _damping_moment(C, a, b, c0, c1, c2)
         for body, sg in ((b, 1.0), (a, -1.0)):
             if body < 0:
                 continue
