@@ -35,6 +35,7 @@ demo: venv
 validate: venv
 	$(VENV)/bin/cspine-validate -m full_cervical -o validation/full_cervical
 	$(VENV)/bin/cspine-validate -m upper_cervical -o validation/upper_cervical
+	$(VENV)/bin/cspine-validate -m upper_cervical_damped -o validation/upper_cervical_damped
 	$(VENV)/bin/cspine-validate --mount vehicle -m upper_cervical -o validation/vehicle
 	$(VENV)/bin/cspine-validate --mount vehicle -m full_cervical -o validation/vehicle_full_cervical
 

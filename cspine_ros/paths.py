@@ -36,6 +36,7 @@ def share_dir() -> Path:
 #: Shipped model files by name (``seed`` is the paper's model under its other name; ``occupant_*``: the neck
 #: model on the NBDL restraint, base = the vehicle, for the ``vehicle`` IMU mount: docs/occupant.md).
 MODELS = {"full_cervical": "full_cervical.yaml", "upper_cervical": "upper_cervical.yaml", "seed": "upper_cervical.yaml",
+          "upper_cervical_damped": "upper_cervical_damped.yaml",
           "occupant_upper_cervical": "occupant_upper_cervical.yaml",
           "occupant_full_cervical": "occupant_full_cervical.yaml"}
 #: The neck model each occupant model carries (a neck model name given with the vehicle mount means this).
