@@ -204,8 +204,9 @@ def _run_pulse(mt, s, f, w, n, rate=2000.0):
 
 
 @pytest.mark.xfail(strict=True, reason="known defect (docs/full_cervical_model.md, Known limits): under the muscle "
-                   "compression of the reflex the lower column buckles laterally after 150 ms; round-off (1e-13 m "
-                   "at 150 ms) grows to ≈ 2 mm / 1° roll by 200 ms (≈ 900 1/s); raising q to 40 does not stop it")
+                   "compression of the reflex the lower column buckles laterally after 150 ms; round-off (1e-16 m "
+                   "at 150 ms) grows to ≈ 2 mm / 0.24° roll by 200 ms (≈ 530–690 1/s; with the 40 ms lateral damping "
+                   "before: the same rate, 0.45°); raising q to 40 does not stop it")
 def test_sagittal_pulse_keeps_lateral_motion_at_round_off(full):
     """A 15 g frontal half-sine on an upright base: the model is symmetric left/right, so every body's y
     position, roll and yaw stay at round-off while the head swings tens of mm forward."""
