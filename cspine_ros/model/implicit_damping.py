@@ -48,19 +48,28 @@ GAMMA = 0.5
 
 
 @njit(**K.INLINE)
+def _rot(C, i, x, y, z):  # pragma: no cover - compiled
+    """R_i v: a vector in body i's axes to B (R row-major in the frame cache C)."""
+    return (C[i, 0] * x + C[i, 1] * y + C[i, 2] * z, C[i, 3] * x + C[i, 4] * y + C[i, 5] * z,
+            C[i, 6] * x + C[i, 7] * y + C[i, 8] * z)
+
+
+@njit(**K.INLINE)
+def _rot_t(C, i, x, y, z):  # pragma: no cover - compiled
+    """R_iᵀ v: a vector in B to body i's axes."""
+    return (C[i, 0] * x + C[i, 3] * y + C[i, 6] * z, C[i, 1] * x + C[i, 4] * y + C[i, 7] * z,
+            C[i, 2] * x + C[i, 5] * y + C[i, 8] * z)
+
+
+@njit(**K.INLINE)
 def _damping_moment(C, a, b, c0, c1, c2):  # pragma: no cover - compiled
     """The damping moment [N m] in B that joint (a, b) exerts on b at the state whose frames are in C:
     -D_j (Omega_b - Omega_a), with D_j = R_a diag(c) R_a^T (R_a = I on the base)."""
     Wx, Wy, Wz = C[b, 9], C[b, 10], C[b, 11]
     if a < 0:
         return -c0 * Wx, -c1 * Wy, -c2 * Wz
-    Wx, Wy, Wz = Wx - C[a, 9], Wy - C[a, 10], Wz - C[a, 11]
-    rx = C[a, 0] * Wx + C[a, 3] * Wy + C[a, 6] * Wz
-    ry = C[a, 1] * Wx + C[a, 4] * Wy + C[a, 7] * Wz
-    rz = C[a, 2] * Wx + C[a, 5] * Wy + C[a, 8] * Wz
-    m0, m1, m2 = -c0 * rx, -c1 * ry, -c2 * rz
-    return (C[a, 0] * m0 + C[a, 1] * m1 + C[a, 2] * m2, C[a, 3] * m0 + C[a, 4] * m1 + C[a, 5] * m2,
-            C[a, 6] * m0 + C[a, 7] * m1 + C[a, 8] * m2)
+    rx, ry, rz = _rot_t(C, a, Wx - C[a, 9], Wy - C[a, 10], Wz - C[a, 11])
+    return _rot(C, a, -c0 * rx, -c1 * ry, -c2 * rz)
 
 
 @njit(**K.HOT)
@@ -142,24 +151,21 @@ def stage_correct(m, cimp, imap, first, C0, C, dy, gh, A):  # pragma: no cover -
         b = joint_i[j, 1]
         ob = b * K.BODY_STRIDE
         # relative angular acceleration a_E(b) - a_E(a), in B
-        ex = C[b, 0] * dy[ob + 10] + C[b, 1] * dy[ob + 11] + C[b, 2] * dy[ob + 12]
-        ey = C[b, 3] * dy[ob + 10] + C[b, 4] * dy[ob + 11] + C[b, 5] * dy[ob + 12]
-        ez = C[b, 6] * dy[ob + 10] + C[b, 7] * dy[ob + 11] + C[b, 8] * dy[ob + 12]
+        ex, ey, ez = _rot(C, b, dy[ob + 10], dy[ob + 11], dy[ob + 12])
         # tau_D: the joint's damping moment at this state ...
         Mx, My, Mz = _damping_moment(C, a, b, c0, c1, c2)
         if a >= 0:
             oa = a * K.BODY_STRIDE
-            ex -= C[a, 0] * dy[oa + 10] + C[a, 1] * dy[oa + 11] + C[a, 2] * dy[oa + 12]
-            ey -= C[a, 3] * dy[oa + 10] + C[a, 4] * dy[oa + 11] + C[a, 5] * dy[oa + 12]
-            ez -= C[a, 6] * dy[oa + 10] + C[a, 7] * dy[oa + 11] + C[a, 8] * dy[oa + 12]
+            qx, qy, qz = _rot(C, a, dy[oa + 10], dy[oa + 11], dy[oa + 12])
+            ex -= qx
+            ey -= qy
+            ez -= qz
             # ... minus gh K a_E, K with the step-start frames (as W)
-            sx = C0[a, 0] * ex + C0[a, 3] * ey + C0[a, 6] * ez
-            sy = C0[a, 1] * ex + C0[a, 4] * ey + C0[a, 7] * ez
-            sz = C0[a, 2] * ex + C0[a, 5] * ey + C0[a, 8] * ez
-            n0, n1, n2 = -gh * c0 * sx, -gh * c1 * sy, -gh * c2 * sz
-            Mx += C0[a, 0] * n0 + C0[a, 1] * n1 + C0[a, 2] * n2
-            My += C0[a, 3] * n0 + C0[a, 4] * n1 + C0[a, 5] * n2
-            Mz += C0[a, 6] * n0 + C0[a, 7] * n1 + C0[a, 8] * n2
+            sx, sy, sz = _rot_t(C0, a, ex, ey, ez)
+            nx, ny, nz = _rot(C0, a, -gh * c0 * sx, -gh * c1 * sy, -gh * c2 * sz)
+            Mx += nx
+            My += ny
+            Mz += nz
         else:
             Mx -= gh * c0 * ex
             My -= gh * c1 * ey
@@ -189,10 +195,10 @@ def stage_correct(m, cimp, imap, first, C0, C, dy, gh, A):  # pragma: no cover -
         if bi < 0:
             continue
         o = i * K.BODY_STRIDE
-        x0, x1, x2 = rhs[3 * bi], rhs[3 * bi + 1], rhs[3 * bi + 2]
-        dy[o + 10] += C[i, 0] * x0 + C[i, 3] * x1 + C[i, 6] * x2
-        dy[o + 11] += C[i, 1] * x0 + C[i, 4] * x1 + C[i, 7] * x2
-        dy[o + 12] += C[i, 2] * x0 + C[i, 5] * x1 + C[i, 8] * x2
+        x0, x1, x2 = _rot_t(C, i, rhs[3 * bi], rhs[3 * bi + 1], rhs[3 * bi + 2])
+        dy[o + 10] += x0
+        dy[o + 11] += x1
+        dy[o + 12] += x2
 
 
 @njit(**K.HOT)
@@ -213,9 +219,8 @@ def add_damping_acceleration(m, cimp, C, dy):  # pragma: no cover - compiled
             if body < 0:
                 continue
             o = body * K.BODY_STRIDE
-            tx = sg * (C[body, 0] * Mx + C[body, 3] * My + C[body, 6] * Mz)
-            ty = sg * (C[body, 1] * Mx + C[body, 4] * My + C[body, 7] * Mz)
-            tz = sg * (C[body, 2] * Mx + C[body, 5] * My + C[body, 8] * Mz)
+            tx, ty, tz = _rot_t(C, body, Mx, My, Mz)
+            tx, ty, tz = sg * tx, sg * ty, sg * tz
             dy[o + 10] += ii[body, 0, 0] * tx + ii[body, 0, 1] * ty + ii[body, 0, 2] * tz
             dy[o + 11] += ii[body, 1, 0] * tx + ii[body, 1, 1] * ty + ii[body, 1, 2] * tz
             dy[o + 12] += ii[body, 2, 0] * tx + ii[body, 2, 1] * ty + ii[body, 2, 2] * tz
